@@ -1,0 +1,226 @@
+"""Model parameters: one frozen dataclass, SI units, named adhesion presets, loading from ROS 2 parameter files.
+
+The names are the ROS parameter names of the node `railgrip_sim`, so one YAML file serves the node, the batch
+command and the tests.  A missing physical constant is an error, never a silent default.
+
+References: Lewandowski et al. 2022, section III (parameter values), eqs. (5b), (7a)-(7d);
+Polach, Wear 258 (2005) 992-1000 (falling friction mu = mu0[(1-A) exp(-B w) + A]).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .errors import ParameterError
+
+NODE_NAME = "railgrip_sim"
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Parameters of the elementary vehicle and its dynamic grip model (all SI)."""
+
+    mass: float  #: m, vehicle mass reduced to one drive axle [kg]
+    inertia: float  #: J, wheelset + drive inertia reduced to the axle [kg·m²]
+    wheel_radius: float  #: r [m]
+    gear_ratio: float  #: z_p, motor-to-axle gear ratio [-] (only for motor-side figures such as M0)
+    wheel_load: float  #: Q, wheel load on the rail [N] (for mu = T/Q)
+    adhesion_force: float  #: T0, greatest grip force per wheel [N]
+    sliding_force: float  #: T01 <= T0, grip force at full slide per wheel [N]
+    friction_decay_velocity: float  #: v0s, decay constant of phi [m/s]
+    creep_alpha: float  #: alpha, creep constant [1/N]
+    creep_beta: float  #: beta, contact compliance [m/N]
+    resistance_force: float  #: F_opr, constant motion resistance of the vehicle [N] (Davis A)
+    resistance_torque: float  #: M_opr, rolling resistance torque of the wheelset [N·m]
+    resistance_force_per_speed: float = 0.0  #: Davis B [N·s/m]; 0 = not modelled
+    resistance_force_per_speed_squared: float = 0.0  #: Davis C [N·s²/m²]; 0 = not modelled
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def replace(self, **changes: float) -> "ModelParams":
+        """A copy with some fields changed (validated; unknown names are an error)."""
+        unknown = sorted(set(changes) - set(FIELD_NAMES))
+        if unknown:
+            raise ParameterError(unknown[0], changes[unknown[0]], f"is not a model parameter (known: {', '.join(FIELD_NAMES)})")
+        return dataclasses.replace(self, **{k: _as_float(k, v) for k, v in changes.items()})
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def adhesion_coefficient(self) -> float:
+        """mu0 = T0 / Q [-]."""
+        return self.adhesion_force / self.wheel_load
+
+    @property
+    def sliding_coefficient(self) -> float:
+        """mu1 = T01 / Q [-]."""
+        return self.sliding_force / self.wheel_load
+
+
+FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(ModelParams))
+REQUIRED_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in fields(ModelParams) if f.default is dataclasses.MISSING
+)
+
+# Unit and meaning of every parameter: used by docstrings, the node's ParameterDescriptors and the README.
+UNITS: dict[str, tuple[str, str]] = {
+    "mass": ("kg", "vehicle mass reduced to one drive axle m"),
+    "inertia": ("kg·m²", "wheelset and drive inertia reduced to the axle J"),
+    "wheel_radius": ("m", "wheel radius r"),
+    "gear_ratio": ("-", "gear ratio z_p (motor side to axle)"),
+    "wheel_load": ("N", "wheel load on the rail Q"),
+    "adhesion_force": ("N", "greatest grip force per wheel T0"),
+    "sliding_force": ("N", "grip force per wheel at full slide T01 (<= T0)"),
+    "friction_decay_velocity": ("m/s", "decay constant v0s of the falling friction phi"),
+    "creep_alpha": ("1/N", "creep constant alpha"),
+    "creep_beta": ("m/N", "contact compliance beta"),
+    "resistance_force": ("N", "motion resistance of the vehicle F_opr (Davis A)"),
+    "resistance_torque": ("N·m", "rolling resistance torque of the wheelset M_opr"),
+    "resistance_force_per_speed": ("N·s/m", "speed-proportional resistance (Davis B)"),
+    "resistance_force_per_speed_squared": ("N·s²/m²", "aerodynamic resistance (Davis C)"),
+}
+
+# The adhesion condition can change while a run goes on (a wet patch); the rest describes the vehicle.
+MUTABLE_FIELDS: frozenset[str] = frozenset({"adhesion_force", "sliding_force", "friction_decay_velocity"})
+
+_POSITIVE = ("mass", "inertia", "wheel_radius", "gear_ratio", "wheel_load", "adhesion_force",
+             "friction_decay_velocity", "creep_beta")
+_NON_NEGATIVE = ("sliding_force", "creep_alpha", "resistance_force", "resistance_torque",
+                 "resistance_force_per_speed", "resistance_force_per_speed_squared")
+
+
+def validate(p: ModelParams) -> None:
+    """Raise ParameterError naming the first field that is not finite or out of its range."""
+    for name in FIELD_NAMES:
+        value = getattr(p, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(name, value, "must be a number")
+        if not math.isfinite(value):
+            raise ParameterError(name, value, "must be finite")
+    for name in _POSITIVE:
+        if getattr(p, name) <= 0.0:
+            raise ParameterError(name, getattr(p, name), "must be > 0")
+    for name in _NON_NEGATIVE:
+        if getattr(p, name) < 0.0:
+            raise ParameterError(name, getattr(p, name), "must be >= 0")
+    if p.sliding_force > p.adhesion_force:
+        raise ParameterError("sliding_force", p.sliding_force,
+                             f"must not exceed adhesion_force ({p.adhesion_force!r}); equal forces are Coulomb friction")
+
+
+# --- adhesion presets ---------------------------------------------------------------------------------------
+
+# Polach (2005), Table 2: mu0, A = mu_inf/mu0, B [s/m].  phi of eq. (5b) is Polach's law with
+# T0 = mu0*Q, T01 = A*T0, v0s = 1/B.
+POLACH_SETS: dict[str, tuple[float, float, float]] = {
+    "dry": (0.55, 0.4, 0.6),
+    "wet": (0.30, 0.4, 0.2),
+}
+# The paper's own values (section III); v0s is not given there: see config/emu_bo2222bo.yaml for the choice.
+PAPER_ADHESION = {"adhesion_force": 22000.0, "sliding_force": 13200.0, "friction_decay_velocity": 5.0}
+
+ADHESION_PRESETS: tuple[str, ...] = ("paper", *POLACH_SETS)
+
+
+def adhesion_preset(name: str, wheel_load: float) -> dict[str, float]:
+    """T0 [N], T01 [N] and v0s [m/s] of a named adhesion condition for a wheel load Q [N]."""
+    if name == "paper":
+        return dict(PAPER_ADHESION)
+    if name not in POLACH_SETS:
+        raise ParameterError("adhesion_preset", name, f"is not a preset (known: {', '.join(ADHESION_PRESETS)})")
+    mu0, a, b = POLACH_SETS[name]
+    t0 = mu0 * wheel_load
+    return {"adhesion_force": t0, "sliding_force": a * t0, "friction_decay_velocity": 1.0 / b}
+
+
+# --- loading -------------------------------------------------------------------------------------------------
+
+# Settings of the node that may share the file with the model parameters (see railgrip_ros.sim_node).
+NODE_SETTINGS: frozenset[str] = frozenset({
+    "physics_rate", "publish_rate", "real_time_factor", "max_torque", "command_timeout", "record_path",
+    "use_sim_time", "adhesion_preset", "initial_vehicle_speed", "initial_wheel_speed", "initial_tangential_force",
+})
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+def _as_float(name: str, value: Any, source: str | None = None) -> float:
+    """A YAML value as a float.  PyYAML reads `1e-6` (no decimal point) as a string: accept numeric strings."""
+    if isinstance(value, bool):
+        raise ParameterError(name, value, "must be a number, not a boolean", source)
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str) and _NUMBER.match(value.strip()):
+        return float(value)
+    raise ParameterError(name, value, "must be a number", source)
+
+
+def ros_parameters(doc: Any, source: str) -> dict[str, Any]:
+    """The `ros__parameters` mapping of a ROS 2 params file for our node (`railgrip_sim:` or `/**:`)."""
+    if not isinstance(doc, Mapping):
+        raise ParameterError("<file>", type(doc).__name__, "must be a mapping `railgrip_sim: {ros__parameters: ...}`", source)
+    merged: dict[str, Any] = {}
+    matched = False
+    for key in ("/**", NODE_NAME, "/" + NODE_NAME):  # wildcard first, node-specific wins
+        block = doc.get(key)
+        if block is None:
+            continue
+        if not isinstance(block, Mapping) or not isinstance(block.get("ros__parameters"), Mapping):
+            raise ParameterError(f"{key}.ros__parameters", block, "must be a mapping", source)
+        merged.update(block["ros__parameters"])
+        matched = True
+    if not matched:
+        raise ParameterError("<file>", sorted(doc), f"has no `{NODE_NAME}:` or `/**:` section with ros__parameters", source)
+    return merged
+
+
+def params_from_mapping(values: Mapping[str, Any], source: str | None = None) -> ModelParams:
+    """ModelParams from a flat mapping; unknown keys, missing keys and non-numbers are named errors."""
+    unknown = sorted(set(values) - set(FIELD_NAMES) - NODE_SETTINGS)
+    if unknown:
+        raise ParameterError(unknown[0], values[unknown[0]], "is not a railgrip parameter", source)
+    chosen = dict(values)
+    preset = chosen.get("adhesion_preset")
+    if preset not in (None, ""):
+        if "wheel_load" not in chosen:
+            raise ParameterError("wheel_load", None, "is needed by adhesion_preset", source)
+        for key, value in adhesion_preset(str(preset), _as_float("wheel_load", chosen["wheel_load"], source)).items():
+            chosen.setdefault(key, value)
+    missing = [name for name in REQUIRED_FIELDS if name not in chosen]
+    if missing:
+        raise ParameterError(missing[0], None, "is missing", source)
+    numbers = {name: _as_float(name, chosen[name], source) for name in FIELD_NAMES if name in chosen}
+    try:
+        return ModelParams(**numbers)
+    except ParameterError as err:
+        raise ParameterError(err.field, err.value, err.reason, source) from None
+
+
+def load_params_file(path: str | Path, overrides: Mapping[str, Any] | None = None) -> ModelParams:
+    """Read a ROS 2 parameter file (the node's format) into ModelParams, with optional overrides."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ParameterError("<file>", str(path), f"cannot be read ({err.strerror})") from None
+    except yaml.YAMLError as err:
+        raise ParameterError("<file>", str(path), f"is not valid YAML ({err})") from None
+    values = ros_parameters(doc, str(path))
+    if overrides:
+        values = {**values, **overrides}
+    return params_from_mapping(values, str(path))
+
+
+def node_settings_from_file(path: str | Path) -> dict[str, Any]:
+    """The node settings (not model parameters) present in a params file."""
+    doc = yaml.safe_load(Path(path).read_text())
+    return {k: v for k, v in ros_parameters(doc, str(path)).items() if k in NODE_SETTINGS}

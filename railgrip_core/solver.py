@@ -1,0 +1,525 @@
+"""The nonsmooth time stepper for eqs. (7a)-(7d): one pure step function and a fast loop that agrees with it
+bit for bit.  The method is written out in docs/model.md; in short:
+
+* Smooth terms (the tangential force in (7a), (7b), the creep terms of (7c)) are integrated with the
+  trapezoidal rule: second order, no numerical damping of the lightly damped contact oscillation.
+* The set-valued laws are implicit (evaluated at the end of the step), as in Moreau-Jean time stepping:
+  the grip law T in Gamma(v_ss), and two Coulomb-type elements that the issue asks for: a brake torque
+  (a negative command) and the resistances F_opr, M_opr oppose motion and can hold a wheel or a vehicle at rest
+  but never drive it (T_w in -R_w Sign(omega), F in -F_opr Sign(v)).
+* Selection rule for the non-unique stick/slip problem (falling friction): **the contact slips only when it
+  must** -- stick whenever the stick solution has |T| <= T0; otherwise the unique slip solution.  A step in
+  which stick stops being admissible is split at the instant |T| reaches T0 (found to round-off), so the jump
+  of T and the slip impulse happen at the right time, not at the next step boundary.
+
+Sign conventions: v, omega >= 0 forward; T > 0 drives the vehicle forward; torque M > 0 traction, M < 0 brake.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from .friction import phi_scalar
+from .params import ModelParams
+
+
+class State(NamedTuple):
+    """Wheelset state at one instant."""
+
+    vehicle_speed: float  #: v [m/s]
+    wheel_speed: float  #: omega [rad/s]
+    tangential_force: float  #: T per wheel [N]
+
+
+REST = State(0.0, 0.0, 0.0)
+
+
+class StepResult(NamedTuple):
+    """What happened inside one step, besides the new state."""
+
+    slip_distance: float  #: frictional slip over the step, integral of v_ss dt [m]; exactly 0.0 in adhesion
+    end_slip_velocity: float  #: v_ss at the end of the step [m/s], T_end = phi(v_ss) when nonzero; 0.0 in adhesion
+    wheel_impulse: float  #: angular impulse of brake + rolling resistance on the wheel [N·m·s], opposing omega
+    vehicle_impulse: float  #: impulse of the motion resistance on the vehicle [N·s], opposing v
+    onset_fraction: float  #: where in the step stick stopped being admissible, in [0, 1]; -1.0 if it did not
+
+
+def resistance_force(p: ModelParams, speed: float) -> float:
+    """Magnitude of the motion resistance F_opr + B|v| + C v^2 [N] at vehicle speed v [m/s]."""
+    s = abs(speed)
+    return p.resistance_force + s * (p.resistance_force_per_speed + s * p.resistance_force_per_speed_squared)
+
+
+def _coulomb(free: float, bound: float) -> float:
+    """Implicit Coulomb element: the velocity after a step whose friction impulse is at most `bound` [same unit]."""
+    if free > bound:
+        return free - bound
+    if free < -bound:
+        return free + bound
+    return 0.0
+
+
+class _Step:
+    """The linear algebra of one (sub)step of length dt from a given state under a given mean torque.
+
+    The end force T' is the unknown; the end speeds are piecewise-linear monotone functions of it, and
+    `residual(T')` = beta(T'-T) + dt*alpha*|V|*(T+T')/2 - dt*(v_s + v_s')/2 + (frictional slip) is strictly
+    increasing in T', so the stick problem (slip = 0) has exactly one root.
+    """
+
+    __slots__ = ("p", "dt", "v", "w", "T", "drive", "wheel_bound", "vehicle_bound", "damping", "vs", "Xw", "Xv",
+                 "slope", "offset")
+
+    def __init__(self, p: ModelParams, state: State, torque: float, dt: float):
+        v, w, T = state
+        self.p, self.dt, self.v, self.w, self.T = p, dt, v, w, T
+        self.drive = torque if torque > 0.0 else 0.0
+        brake = -torque if torque < 0.0 else 0.0
+        self.wheel_bound = dt * (p.resistance_torque + brake) / p.inertia  # [rad/s]
+        self.vehicle_bound = dt * resistance_force(p, v) / p.mass  # [m/s]
+        r = p.wheel_radius
+        self.damping = 0.5 * dt * p.creep_alpha * abs(r * w + v)  # [m/N]
+        self.vs = r * w - v
+        self.Xw = w + dt * (self.drive - r * T) / p.inertia  # omega' before the T' and Coulomb terms
+        self.Xv = v + dt * T / p.mass
+        # residual(T') = slope*T' - offset on the piece where wheel and vehicle both keep moving forward
+        self.slope = p.creep_beta + self.damping + 0.5 * dt * dt * (r * r / p.inertia + 1.0 / p.mass)
+        self.offset = (p.creep_beta * T - self.damping * T
+                       + 0.5 * dt * (self.vs + r * (self.Xw - self.wheel_bound) - (self.Xv - self.vehicle_bound)))
+
+    def moving(self, t_end: float) -> bool:
+        """True if wheel and vehicle both keep moving forward through the step for end force T'."""
+        p, dt = self.p, self.dt
+        return (self.Xw - dt * p.wheel_radius * t_end / p.inertia > self.wheel_bound
+                and self.Xv + dt * t_end / p.mass > self.vehicle_bound)
+
+    def speeds(self, t_end: float) -> tuple[float, float, float, float]:
+        """(v', omega', vehicle impulse, wheel impulse) for end force T'."""
+        p, dt = self.p, self.dt
+        xw = self.Xw - dt * p.wheel_radius * t_end / p.inertia
+        xv = self.Xv + dt * t_end / p.mass
+        w_end, v_end = _coulomb(xw, self.wheel_bound), _coulomb(xv, self.vehicle_bound)
+        return v_end, w_end, p.mass * (xv - v_end), p.inertia * (xw - w_end)
+
+    def residual(self, t_end: float) -> float:
+        """Slip distance that eq. (7c) leaves over the step for end force T', with the sign flipped [m]."""
+        v_end, w_end, _, _ = self.speeds(t_end)
+        vs_end = self.p.wheel_radius * w_end - v_end
+        return (self.p.creep_beta * (t_end - self.T) + self.damping * (self.T + t_end)
+                - 0.5 * self.dt * (self.vs + vs_end))
+
+    def stick_force(self) -> float:
+        """The unique root of `residual`: the end force if the contact adheres through the step [N]."""
+        t_lin = self.offset / self.slope
+        if self.moving(t_lin):
+            return t_lin
+        p, dt = self.p, self.dt
+        # Breakpoints of the piecewise-linear residual: where either Coulomb element starts or stops sliding.
+        kw = dt * p.wheel_radius / p.inertia
+        km = dt / p.mass
+        points = sorted({(self.Xw - self.wheel_bound) / kw, (self.Xw + self.wheel_bound) / kw,
+                         (self.vehicle_bound - self.Xv) / km, (-self.vehicle_bound - self.Xv) / km})
+        # Pick the linear piece where the residual crosses zero and solve it there.
+        lo = points[0]
+        r_lo = self.residual(lo)
+        if r_lo >= 0.0:
+            hi, r_hi = lo, r_lo
+            lo = hi - 1.0e4 - abs(hi)
+            r_lo = self.residual(lo)
+        else:
+            for hi in points[1:] + [points[-1] + 1.0e4 + abs(points[-1])]:
+                r_hi = self.residual(hi)
+                if r_hi >= 0.0:
+                    break
+                lo, r_lo = hi, r_hi
+        if r_hi == r_lo:
+            return lo
+        return lo - r_lo * (hi - lo) / (r_hi - r_lo)
+
+    def slip_velocity(self, sign: float) -> float:
+        """v_ss over the step when the contact slips in direction `sign`, with T' = sign*phi(v_ss) [m/s].
+
+        Solves dt*u + sign*residual(sign*phi(u)) = 0 for u > 0.  The left side is negative at u = 0+ (stick
+        needed |T'| > T0) and grows without bound, so a root exists; for a contact away from the Coulomb
+        elements' kinks it is convex in u and the root is unique.
+        """
+        p, dt = self.p, self.dt
+        t0, t01, v0s = p.adhesion_force, p.sliding_force, p.friction_decay_velocity
+        if t01 == t0:  # Coulomb friction (Fig. 3a): T' = sign*T0, the slip takes what is left
+            return max(0.0, -sign * self.residual(sign * t0)) / dt
+
+        if self.moving(t0) and self.moving(t01) and self.moving(-t0) and self.moving(-t01):
+            return self._slip_velocity_moving(sign)
+
+        def excess(u: float) -> float:
+            return dt * u + sign * self.residual(sign * phi_scalar(u, t0, t01, v0s))
+
+        lo, hi = 0.0, max(0.0, -sign * self.residual(sign * t01)) / dt
+        hi = hi * (1.0 + 1e-12) + 1e-300
+        while excess(hi) < 0.0:  # guards round-off in the bracket
+            hi *= 2.0
+        # Newton from the upper end of the bracket, kept inside it (bisection where Newton would leave it).
+        # excess is convex on each linear piece of the residual, so from above Newton descends monotonically.
+        u, f = hi, excess(hi)
+        for _ in range(200):
+            slope = dt + self.residual_slope(sign * phi_scalar(u, t0, t01, v0s)) * (
+                -(t0 - t01) / v0s * math.exp(-u / v0s))
+            nxt = u - f / slope if slope > 0.0 else 0.5 * (lo + hi)
+            if not lo < nxt < hi:
+                nxt = 0.5 * (lo + hi)
+            if abs(nxt - u) <= 4e-16 * u:
+                return nxt if excess(nxt) >= 0.0 else u
+            u, f = nxt, excess(nxt)
+            if f == 0.0:
+                return u
+            if f < 0.0:
+                lo = u
+            else:
+                hi = u
+        return hi
+
+    def _slip_velocity_moving(self, sign: float) -> float:
+        """slip_velocity on the piece where the residual is linear: dt*u + A*phi(u) - sign*B = 0, A, B > 0.
+
+        The left side is convex in u; Newton from the upper bound u_hi (where phi >= T01 makes it >= 0)
+        descends monotonically onto the root.
+        """
+        p, dt = self.p, self.dt
+        t0, t01, v0s = p.adhesion_force, p.sliding_force, p.friction_decay_velocity
+        a, b = self.slope, sign * self.offset
+        drop = t0 - t01
+        u = max(0.0, (b - a * t01) / dt)
+        for _ in range(100):
+            e = math.exp(-u / v0s)
+            f = dt * u + a * (t01 + drop * e) - b
+            if f <= 0.0:
+                return u
+            nxt = u - f / (dt - a * drop / v0s * e)
+            if not nxt < u:
+                return u
+            u = nxt if nxt > 0.0 else 0.5 * u
+        return u
+
+    def residual_slope(self, t_end: float) -> float:
+        """d residual / d T' at T' [m/N] (piecewise constant)."""
+        p, dt = self.p, self.dt
+        xw = self.Xw - dt * p.wheel_radius * t_end / p.inertia
+        xv = self.Xv + dt * t_end / p.mass
+        slope = p.creep_beta + self.damping
+        if abs(xw) > self.wheel_bound:
+            slope += 0.5 * dt * dt * p.wheel_radius ** 2 / p.inertia
+        if abs(xv) > self.vehicle_bound:
+            slope += 0.5 * dt * dt / p.mass
+        return slope
+
+
+def _onset_fraction(p: ModelParams, state: State, torque: float, dt: float) -> float:
+    """The fraction theta of the step at which the stick solution reaches |T| = T0 (Illinois regula falsi)."""
+    t0 = p.adhesion_force
+    full = _Step(p, state, torque, dt)
+    sign = 1.0 if full.stick_force() > 0.0 else -1.0
+    if full.moving(sign * t0) and full.moving(state.tangential_force):
+        tau = _moving_onset_time(full, sign * t0)
+        if 0.0 < tau <= dt and _Step(p, state, torque, tau).moving(sign * t0):
+            return tau / dt
+    a, fa = 0.0, abs(state.tangential_force) - t0  # < 0
+    b, fb = 1.0, abs(_Step(p, state, torque, dt).stick_force()) - t0  # > 0
+    side = 0
+    for _ in range(60):
+        c = (a * fb - b * fa) / (fb - fa)
+        fc = abs(_Step(p, state, torque, c * dt).stick_force()) - t0
+        if fc == 0.0 or b - a <= 1e-15:
+            return c
+        if fc < 0.0:
+            a, fa = c, fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = c, fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        if abs(fc) < 1e-9 * t0:
+            break
+    return c
+
+
+def _moving_onset_time(full: "_Step", t_target: float) -> float:
+    """The substep length tau at which the stick force reaches t_target, with wheel and vehicle moving.
+
+    On that piece the stick force is N(tau)/D(tau), both quadratic in tau, so N = t_target*D is a quadratic
+    a2*tau^2 + a1*tau + a0 = 0 with a0 = beta*(T - t_target) of the opposite sign to the drive; its root in
+    (0, dt] is the crossing.  Solved in the cancellation-free form.
+    """
+    p, dt, T = full.p, full.dt, full.T
+    r, J, m = p.wheel_radius, p.inertia, p.mass
+    k = r * r / J + 1.0 / m
+    half_alpha_v = full.damping / dt  # alpha*|V|/2 [m/(s·N)]
+    drive_rate = r * full.drive / J - r * full.wheel_bound / dt + full.vehicle_bound / dt - k * T  # G [m/s^2]
+    a2 = 0.5 * (drive_rate - t_target * k)
+    a1 = full.vs - half_alpha_v * T - t_target * half_alpha_v
+    a0 = p.creep_beta * (T - t_target)
+    disc = a1 * a1 - 4.0 * a2 * a0
+    if disc < 0.0:
+        return -1.0
+    q = -0.5 * (a1 + math.copysign(math.sqrt(disc), a1))
+    roots = [x for x in ((q / a2) if a2 != 0.0 else math.inf, (a0 / q) if q != 0.0 else math.inf) if x > 0.0]
+    return min(roots) if roots else -1.0
+
+
+def step(state: State, torque: float, p: ModelParams, dt: float) -> tuple[State, StepResult]:
+    """Advance the wheelset by one physics step dt [s] under the mean axle torque over the step [N·m].
+
+    A pure function of its arguments.  Guarantees: v_ss == 0.0 exactly while the contact adheres,
+    |T| <= T0 always, T = phi(v_ss) at the end of any step that slips, friction power T*v_ss >= 0,
+    a brake (torque < 0) never reverses the wheel, resistances never move a vehicle at rest.
+    """
+    fast = _fast_stick(state, torque, p, dt)
+    if fast is not None:
+        return fast, StepResult(0.0, 0.0, dt * (p.resistance_torque + max(-torque, 0.0)),
+                                dt * resistance_force(p, state.vehicle_speed), -1.0)
+    return _general_step(state, torque, p, dt)
+
+
+def _fast_stick(state: State, torque: float, p: ModelParams, dt: float) -> State | None:
+    """Closed-form stick step for a wheel and vehicle that keep moving forward; None if that is not the case.
+
+    It is the linear piece of `_Step.stick_force` where neither Coulomb element holds; `Simulator.advance`
+    inlines exactly these operations, in this order, so both paths give identical bits.
+    """
+    v, w, T = state
+    r, J, m, beta = p.wheel_radius, p.inertia, p.mass, p.creep_beta
+    if torque >= 0.0:
+        drive, wheel_resist = torque, p.resistance_torque
+    else:
+        drive, wheel_resist = 0.0, p.resistance_torque - torque
+    cw = dt / J * wheel_resist
+    cv = dt / m * resistance_force(p, v)
+    V = r * w + v
+    half_dt = 0.5 * dt
+    hdamp = half_dt * p.creep_alpha * V
+    Xw = w + dt / J * (drive - r * T)
+    Xv = v + dt / m * T
+    base = beta + half_dt * dt * (r * r / J + 1.0 / m)
+    t_end = (beta * T - hdamp * T + half_dt * ((r * w - v) + r * (Xw - cw) - Xv + cv)) / (base + hdamp)
+    xw = Xw - dt / J * r * t_end
+    xv = Xv + dt / m * t_end
+    if V >= 0.0 and xw > cw and xv > cv and -p.adhesion_force <= t_end <= p.adhesion_force:
+        return State(xv - cv, xw - cw, t_end)
+    return None
+
+
+def _general_step(state: State, torque: float, p: ModelParams, dt: float) -> tuple[State, StepResult]:
+    t0 = p.adhesion_force
+    sub = _Step(p, state, torque, dt)
+    t_stick = sub.stick_force()
+    if abs(t_stick) <= t0:
+        v, w, pv, pw = sub.speeds(t_stick)
+        return State(v, w, t_stick), StepResult(0.0, 0.0, pw, pv, -1.0)
+
+    sign = 1.0 if t_stick > 0.0 else -1.0
+    wheel_impulse = vehicle_impulse = 0.0
+    theta = 0.0
+    if abs(state.tangential_force) < t0:
+        # Adhesion ends inside this step: adhere up to the instant |T| = T0, then slip for the rest.
+        theta = _onset_fraction(p, state, torque, dt)
+        first = _Step(p, state, torque, theta * dt)
+        v, w, vehicle_impulse, wheel_impulse = first.speeds(sign * t0)
+        state = State(v, w, sign * t0)
+    rest = dt - theta * dt
+    if rest <= 0.0:
+        return state, StepResult(0.0, 0.0, wheel_impulse, vehicle_impulse, theta)
+    sub = _Step(p, state, torque, rest)
+    u = sub.slip_velocity(sign)
+    t_end = sign * phi_scalar(u, t0, p.sliding_force, p.friction_decay_velocity)
+    v, w, pv, pw = sub.speeds(t_end)
+    result = StepResult(sign * u * rest, sign * u, wheel_impulse + pw, vehicle_impulse + pv, theta)
+    return State(v, w, t_end), result
+
+
+@dataclass
+class StepCounters:
+    """Running totals a Simulator keeps (for momentum checks, diagnostics and the onset summary)."""
+
+    steps: int = 0
+    slip_steps: int = 0  #: steps in which the contact slipped
+    onsets: int = 0  #: adhesion -> slip transitions (slip events)
+    wheel_impulse: float = 0.0  #: total angular impulse of brake + rolling resistance [N·m·s]
+    vehicle_impulse: float = 0.0  #: total impulse of the motion resistance [N·s]
+    drive_impulse: float = 0.0  #: total integral of the applied torque, brakes counted as 0 [N·m·s]
+    slip_distance: float = 0.0  #: total frictional slip [m]
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Output samples, one per publish period, taken at the end of the period (the interface's meaning)."""
+
+    time_ns: "np.ndarray"  #: sim time at the end of each period [ns]
+    wheel_speed: "np.ndarray"  #: omega [rad/s]
+    vehicle_speed: "np.ndarray"  #: v [m/s]
+    tangential_force: "np.ndarray"  #: T per wheel [N]
+    applied_torque: "np.ndarray"  #: torque of the period's last physics step [N·m]
+    slip_velocity: "np.ndarray"  #: slip distance over the period / period [m/s]; 0.0 if adhesion throughout
+    slipped: "np.ndarray"  #: uint8: 1 if the contact slipped at any physics step of the period
+
+    @property
+    def t(self) -> "np.ndarray":
+        """Sample times [s]."""
+        return self.time_ns * 1e-9
+
+    def __len__(self) -> int:
+        return len(self.time_ns)
+
+
+class Simulator:
+    """Holds the state and counters around `step`; `advance` is the fast loop the node and the batch use.
+
+    Sim time is an integer count of physics steps times dt_ns, so it advances exactly one dt per step.
+    """
+
+    def __init__(self, params: ModelParams, physics_rate: float = 10000.0, state: State = REST):
+        self.dt_ns = rate_to_period_ns(physics_rate, "physics_rate")
+        self.dt = self.dt_ns * 1e-9
+        self.params = params
+        self.state = check_state(state, params)
+        self.step_count = 0
+        self.counters = StepCounters()
+
+    @property
+    def time_ns(self) -> int:
+        return self.step_count * self.dt_ns
+
+    def set_params(self, params: ModelParams) -> None:
+        """New parameters from the next step on (a wet patch); the state must stay admissible (|T| <= T0)."""
+        v, w, T = self.state
+        if abs(T) > params.adhesion_force:  # the grip fell below the current force: the contact slips at once
+            T = math.copysign(params.adhesion_force, T)
+        self.params = params
+        self.state = State(v, w, T)
+
+    def reset(self, state: State = REST) -> None:
+        self.state = check_state(state, self.params)
+        self.step_count = 0
+        self.counters = StepCounters()
+
+    def advance(self, torques, steps_per_sample: int) -> Samples:
+        """Run len(torques) physics steps (torques = mean axle torque per step [N·m]), sampling every
+        `steps_per_sample` steps; len(torques) must be a multiple of it."""
+        n = len(torques)
+        if steps_per_sample <= 0 or n % steps_per_sample:
+            raise ValueError(f"`steps_per_sample` must divide the number of steps ({n}), got {steps_per_sample}")
+        n_samples = n // steps_per_sample
+        out_w = np.empty(n_samples)
+        out_v = np.empty(n_samples)
+        out_T = np.empty(n_samples)
+        out_M = np.empty(n_samples)
+        out_slip = np.empty(n_samples)
+        out_flag = np.zeros(n_samples, dtype=np.uint8)
+        torque_list = [float(x) for x in torques]
+
+        p, dt = self.params, self.dt
+        r, J, m, beta, t0 = p.wheel_radius, p.inertia, p.mass, p.creep_beta, p.adhesion_force
+        mopr, fa, fb, fc = (p.resistance_torque, p.resistance_force, p.resistance_force_per_speed,
+                            p.resistance_force_per_speed_squared)
+        half_dt = 0.5 * dt
+        half_dt_alpha = half_dt * p.creep_alpha
+        base = beta + half_dt * dt * (r * r / J + 1.0 / m)
+        dt_J, dt_m = dt / J, dt / m
+        c = self.counters
+        wheel_imp = veh_imp = drive_imp = slip_total = 0.0
+        slip_steps = onsets = 0
+        v, w, T = self.state
+        i = 0
+        for k in range(n_samples):
+            period_slip = 0.0
+            period_flag = 0
+            for _ in range(steps_per_sample):
+                M = torque_list[i]
+                i += 1
+                # --- the fast path: exactly the operations of _fast_stick, inlined -------------------------
+                if M >= 0.0:
+                    drive, wheel_resist = M, mopr
+                else:
+                    drive, wheel_resist = 0.0, mopr - M
+                cw = dt_J * wheel_resist
+                F = fa + abs(v) * (fb + abs(v) * fc)
+                cv = dt_m * F
+                V = r * w + v
+                hdamp = half_dt_alpha * V
+                Xw = w + dt_J * (drive - r * T)
+                Xv = v + dt_m * T
+                t_end = (beta * T - hdamp * T + half_dt * ((r * w - v) + r * (Xw - cw) - Xv + cv)) / (base + hdamp)
+                xw = Xw - dt_J * r * t_end
+                xv = Xv + dt_m * t_end
+                drive_imp += dt * drive
+                if V >= 0.0 and xw > cw and xv > cv and -t0 <= t_end <= t0:
+                    w = xw - cw
+                    v = xv - cv
+                    T = t_end
+                    wheel_imp += dt * wheel_resist
+                    veh_imp += dt * F
+                    continue
+                # --- everything else: the reference step ------------------------------------------------
+                (v, w, T), res = _general_step(State(v, w, T), M, p, dt)
+                wheel_imp += res.wheel_impulse
+                veh_imp += res.vehicle_impulse
+                if res.slip_distance != 0.0:
+                    period_slip += res.slip_distance
+                    period_flag = 1
+                    slip_steps += 1
+                if res.onset_fraction >= 0.0:
+                    onsets += 1
+            out_w[k], out_v[k], out_T[k], out_M[k] = w, v, T, M
+            out_slip[k] = period_slip / (steps_per_sample * dt)
+            out_flag[k] = period_flag
+            slip_total += period_slip
+        self.state = State(v, w, T)
+        first = self.step_count
+        self.step_count += n
+        c.steps += n
+        c.slip_steps += slip_steps
+        c.onsets += onsets
+        c.wheel_impulse += wheel_imp
+        c.vehicle_impulse += veh_imp
+        c.drive_impulse += drive_imp
+        c.slip_distance += slip_total
+        times = (first + steps_per_sample * np.arange(1, n_samples + 1, dtype=np.int64)) * self.dt_ns
+        return Samples(times, out_w, out_v, out_T, out_M, out_slip, out_flag)
+
+
+def rate_to_period_ns(rate: float, name: str) -> int:
+    """A rate [Hz] as an integer period [ns]; the period must be a whole number of nanoseconds."""
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate <= 0:
+        raise ValueError(f"`{name}` must be a positive number of Hz, got {rate!r}")
+    period = 1e9 / rate
+    period_ns = round(period)
+    if period_ns < 1 or abs(period - period_ns) > 1e-6 * period:
+        raise ValueError(f"`{name}` = {rate!r} Hz gives a period of {period!r} ns; choose a rate whose period is a whole number of ns")
+    return period_ns
+
+
+def steps_per_sample(physics_rate: float, publish_rate: float) -> int:
+    """Physics steps per publish period; the publish period must be a whole number of physics steps."""
+    dt_ns = rate_to_period_ns(physics_rate, "physics_rate")
+    pub_ns = rate_to_period_ns(publish_rate, "publish_rate")
+    if pub_ns % dt_ns:
+        raise ValueError(f"`publish_rate` = {publish_rate!r} Hz must divide `physics_rate` = {physics_rate!r} Hz evenly")
+    return pub_ns // dt_ns
+
+
+def check_state(state, p: ModelParams) -> State:
+    """An initial state, checked: finite, forward running (v, omega >= 0), |T| <= T0."""
+    state = State(*(float(x) for x in state))
+    for name, value in zip(State._fields, state):
+        if not math.isfinite(value):
+            raise ValueError(f"initial `{name}` must be finite, got {value!r}")
+    if state.vehicle_speed < 0.0 or state.wheel_speed < 0.0:
+        raise ValueError(f"initial `vehicle_speed` and `wheel_speed` must be >= 0 (forward running), got {state.vehicle_speed!r}, {state.wheel_speed!r}")
+    if abs(state.tangential_force) > p.adhesion_force:
+        raise ValueError(f"initial `tangential_force` must satisfy |T| <= adhesion_force = {p.adhesion_force!r}, got {state.tangential_force!r}")
+    return state
