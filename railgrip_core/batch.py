@@ -1,0 +1,95 @@
+"""`railgrip simulate SCENARIO --out FILE.mcap [--set NAME=VALUE ...]`: a scenario headless, as fast as the
+machine allows, written as the same bag the live node records (same topics, types, layout)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .analysis import paper_threshold_axle, paper_threshold_motor, quasi_static_threshold, slip_onset, vibration_intervals
+from .errors import RailgripError
+from .mcap_writer import Ros2BagWriter
+from .recording import PROVENANCE, open_topics, provenance, write_samples
+from .scenario import Scenario, load_scenario, simulate
+
+
+def parse_set(items: list[str]) -> dict[str, str]:
+    """NAME=VALUE pairs; values stay strings here and are checked (and named) by the parameter loader."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise RailgripError(f"--set takes NAME=VALUE, got {item!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def run_to_bag(scenario: Scenario, out: str | Path, progress=None):
+    """Simulate and write the bag; returns the samples and the simulator."""
+    samples, sim = simulate(scenario, progress)
+    with Ros2BagWriter(out) as writer:
+        open_topics(writer)
+        write_samples(writer, samples)
+        writer.add_metadata(PROVENANCE, provenance(
+            scenario.params, physics_rate=scenario.physics_rate, publish_rate=scenario.publish_rate,
+            source="railgrip simulate", scenario=scenario.raw,
+            extra={"scenario_file": scenario.source, "initial_state": scenario.initial_state._asdict()}))
+    return samples, sim
+
+
+def summary_lines(scenario: Scenario, samples) -> list[str]:
+    p = scenario.params
+    lines = [f"adhesion limit: paper M0 = {paper_threshold_motor(p):.0f} N·m at the motor "
+             f"({paper_threshold_axle(p):.0f} N·m at the axle); quasi-static threshold from (7a)-(7c) = "
+             f"{quasi_static_threshold(p):.0f} N·m at the axle"]
+    onset = slip_onset(samples.t, samples.slipped, samples.applied_torque, samples.tangential_force)
+    if onset is None:
+        lines.append("no frictional slip: the contact adhered throughout")
+        return lines
+    lines.append(f"onset of friction slip: t = {onset.time:.3f} s at M = {onset.torque:.0f} N·m")
+    for iv in vibration_intervals(samples.t, samples.slipped, samples.tangential_force):
+        lines.append(f"vibrations {iv.start:.3f} s - {iv.end:.3f} s: {iv.events} slip events "
+                     f"({iv.events_per_second:.0f}/s), T in [{iv.force_min:.0f}, {iv.force_max:.0f}] N, "
+                     f"dominant frequency {iv.dominant_frequency:.0f} Hz")
+    return lines
+
+
+def _progress_bar():
+    if not sys.stderr.isatty():
+        return None
+
+    def show(fraction: float) -> None:
+        filled = int(40 * fraction)
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (40 - filled)}] {100 * fraction:5.1f} %")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="railgrip simulate", description=__doc__)
+    parser.add_argument("scenario", help="scenario YAML file")
+    parser.add_argument("--out", required=True, help="bag to write (.mcap)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a model parameter (repeatable), e.g. --set friction_decay_velocity=1.0")
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario, parse_set(args.set))
+        start = time.perf_counter()
+        samples, _ = run_to_bag(scenario, args.out, _progress_bar())
+        wall = time.perf_counter() - start
+    except (RailgripError, ValueError, OSError) as err:
+        print(f"railgrip simulate: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}: {len(samples)} samples, {scenario.duration:g} s simulated in {wall:.2f} s "
+          f"({scenario.duration / wall:.0f}x real time)")
+    for line in summary_lines(scenario, samples):
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
