@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from .friction import phi_scalar
@@ -348,11 +348,12 @@ class StepCounters:
 
     steps: int = 0
     slip_steps: int = 0  #: steps in which the contact slipped
-    onsets: int = 0  #: adhesion -> slip transitions (slip events)
+    onsets: int = 0  #: slip events: steps that slip after a step that did not
     wheel_impulse: float = 0.0  #: total angular impulse of brake + rolling resistance [N·m·s]
     vehicle_impulse: float = 0.0  #: total impulse of the motion resistance [N·s]
     drive_impulse: float = 0.0  #: total integral of the applied torque, brakes counted as 0 [N·m·s]
     slip_distance: float = 0.0  #: total frictional slip [m]
+    onset_times: list = field(default_factory=list)  #: sim time of every adhesion -> slip transition [s]
 
 
 @dataclass(frozen=True)
@@ -389,6 +390,7 @@ class Simulator:
         self.state = check_state(state, params)
         self.step_count = 0
         self.counters = StepCounters()
+        self._prev_slip = False  # whether the last step slipped (to count slip events, not slipping steps)
 
     @property
     def time_ns(self) -> int:
@@ -406,6 +408,7 @@ class Simulator:
         self.state = check_state(state, self.params)
         self.step_count = 0
         self.counters = StepCounters()
+        self._prev_slip = False
 
     def advance(self, torques, steps_per_sample: int) -> Samples:
         """Run len(torques) physics steps (torques = mean axle torque per step [N·m]), sampling every
@@ -434,6 +437,7 @@ class Simulator:
         wheel_imp = veh_imp = drive_imp = slip_total = 0.0
         slip_steps = onsets = 0
         v, w, T = self.state
+        prev_slip = self._prev_slip
         i = 0
         for k in range(n_samples):
             period_slip = 0.0
@@ -463,6 +467,7 @@ class Simulator:
                     T = t_end
                     wheel_imp += dt * wheel_resist
                     veh_imp += dt * F
+                    prev_slip = False
                     continue
                 # --- everything else: the reference step ------------------------------------------------
                 (v, w, T), res = _general_step(State(v, w, T), M, p, dt)
@@ -472,13 +477,16 @@ class Simulator:
                     period_slip += res.slip_distance
                     period_flag = 1
                     slip_steps += 1
-                if res.onset_fraction >= 0.0:
-                    onsets += 1
+                    if not prev_slip:  # a slip event: adhesion -> slip, timed inside the step
+                        onsets += 1
+                        c.onset_times.append((self.step_count + i - 1 + max(res.onset_fraction, 0.0)) * dt)
+                prev_slip = res.slip_distance != 0.0
             out_w[k], out_v[k], out_T[k], out_M[k] = w, v, T, M
             out_slip[k] = period_slip / (steps_per_sample * dt)
             out_flag[k] = period_flag
             slip_total += period_slip
         self.state = State(v, w, T)
+        self._prev_slip = prev_slip
         first = self.step_count
         self.step_count += n
         c.steps += n
