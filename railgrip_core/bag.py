@@ -337,6 +337,8 @@ def read_bag(path, *, topics: list[str] | None = None, require_railgrip: bool = 
     for ch in scan.channels.values():
         by_topic.setdefault(ch.topic, [])
         types[ch.topic] = ch.msgtype
+    if require_railgrip and not types and scan.cut:
+        raise scan.fail(f"file was cut ({scan.cut}) before its first complete chunk: nothing to recover")
     if require_railgrip and not any(is_railgrip_topic(t, ty) for t, ty in types.items()):
         raise scan.fail(f"not a railgrip bag: no railgrip topic among {sorted(types) or 'no topics'}")
     if topics is not None:
