@@ -8,9 +8,10 @@ bit for bit.  The method is written out in docs/model.md; in short:
   (a negative command) and the resistances F_opr, M_opr oppose motion and can hold a wheel or a vehicle at rest
   but never drive it (T_w in -R_w Sign(omega), F in -F_opr Sign(v)).
 * Selection rule for the non-unique stick/slip problem (falling friction): **the contact slips only when it
-  must** -- stick whenever the stick solution has |T| <= T0; otherwise the unique slip solution.  A step in
-  which stick stops being admissible is split at the instant |T| reaches T0 (found to round-off), so the jump
-  of T and the slip impulse happen at the right time, not at the next step boundary.
+  must** -- stick whenever the stick solution has |T| <= T0; otherwise slip.  A step in which stick stops
+  being admissible is split at the instant |T| reaches T0 (found to round-off).  With falling friction the
+  slip there is an impulse: T jumps from +-T0 to +-T01 while the contact slips beta*(T0 - T01) in zero time
+  (the dt -> 0 limit of the implicit slip, taken exactly), then the step goes on from adhesion.
 
 Sign conventions: v, omega >= 0 forward; T > 0 drives the vehicle forward; torque M > 0 traction, M < 0 brake.
 """
@@ -42,10 +43,11 @@ class StepResult(NamedTuple):
     """What happened inside one step, besides the new state."""
 
     slip_distance: float  #: frictional slip over the step, integral of v_ss dt [m]; exactly 0.0 in adhesion
-    end_slip_velocity: float  #: v_ss at the end of the step [m/s], T_end = phi(v_ss) when nonzero; 0.0 in adhesion
+    end_slip_velocity: float  #: v_ss at the end of the step [m/s]; 0.0 if the contact adheres at the end
     wheel_impulse: float  #: angular impulse of brake + rolling resistance on the wheel [N·m·s], opposing omega
     vehicle_impulse: float  #: impulse of the motion resistance on the vehicle [N·s], opposing v
-    onset_fraction: float  #: where in the step stick stopped being admissible, in [0, 1]; -1.0 if it did not
+    events: int  #: slip events that began in the step (adhesion -> slip)
+    first_event_fraction: float  #: where in the step the first one began, in [0, 1]; -1.0 if none
 
 
 def resistance_force(p: ModelParams, speed: float) -> float:
@@ -66,42 +68,46 @@ def _coulomb(free: float, bound: float) -> float:
 class _Step:
     """The linear algebra of one (sub)step of length dt from a given state under a given mean torque.
 
-    The end force T' is the unknown; the end speeds are piecewise-linear monotone functions of it, and
-    `residual(T')` = beta(T'-T) + dt*alpha*|V|*(T+T')/2 - dt*(v_s + v_s')/2 + (frictional slip) is strictly
-    increasing in T', so the stick problem (slip = 0) has exactly one root.
+    The end force T' is the unknown; the smooth terms use the weighted force (1-theta)*T + theta*T'
+    (theta = 1/2: trapezoidal, for adhesion; theta = 1: implicit Euler, for the part of a step after a jump,
+    where the force is T' from the jump's instant on).  The end speeds are piecewise-linear monotone functions
+    of T', and `residual(T')` = beta(T'-T) + dt*alpha*|V|*T_theta - dt*v_s_theta (eq. 7c without its v_ss*dt)
+    is strictly increasing, so the stick problem (slip = 0) has exactly one root.
     """
 
-    __slots__ = ("p", "dt", "v", "w", "T", "drive", "wheel_bound", "vehicle_bound", "damping", "vs", "Xw", "Xv",
-                 "slope", "offset")
+    __slots__ = ("p", "dt", "theta", "T", "drive", "wheel_bound", "vehicle_bound", "damping", "vs", "Xw", "Xv",
+                 "kw", "kv", "slope", "offset")
 
-    def __init__(self, p: ModelParams, state: State, torque: float, dt: float):
+    def __init__(self, p: ModelParams, state: State, torque: float, dt: float, theta: float = 0.5):
         v, w, T = state
-        self.p, self.dt, self.v, self.w, self.T = p, dt, v, w, T
+        r = p.wheel_radius
+        self.p, self.dt, self.theta, self.T = p, dt, theta, T
         self.drive = torque if torque > 0.0 else 0.0
         brake = -torque if torque < 0.0 else 0.0
         self.wheel_bound = dt * (p.resistance_torque + brake) / p.inertia  # [rad/s]
         self.vehicle_bound = dt * resistance_force(p, v) / p.mass  # [m/s]
-        r = p.wheel_radius
-        self.damping = 0.5 * dt * p.creep_alpha * abs(r * w + v)  # [m/N]
+        self.damping = dt * p.creep_alpha * abs(r * w + v)  # dt*alpha*|V| [m/N]
         self.vs = r * w - v
-        self.Xw = w + dt * (self.drive - r * T) / p.inertia  # omega' before the T' and Coulomb terms
-        self.Xv = v + dt * T / p.mass
+        # omega' = Xw - kw*T', v' = Xv + kv*T' before the Coulomb elements act
+        self.Xw = w + dt * (self.drive - 2.0 * r * (1.0 - theta) * T) / p.inertia
+        self.Xv = v + dt * 2.0 * (1.0 - theta) * T / p.mass
+        self.kw = dt * 2.0 * theta * r / p.inertia
+        self.kv = dt * 2.0 * theta / p.mass
         # residual(T') = slope*T' - offset on the piece where wheel and vehicle both keep moving forward
-        self.slope = p.creep_beta + self.damping + 0.5 * dt * dt * (r * r / p.inertia + 1.0 / p.mass)
-        self.offset = (p.creep_beta * T - self.damping * T
-                       + 0.5 * dt * (self.vs + r * (self.Xw - self.wheel_bound) - (self.Xv - self.vehicle_bound)))
+        self.slope = p.creep_beta + theta * (self.damping + dt * (r * self.kw + self.kv))
+        self.offset = (p.creep_beta * T - (1.0 - theta) * self.damping * T
+                       + dt * ((1.0 - theta) * self.vs
+                               + theta * (r * (self.Xw - self.wheel_bound) - (self.Xv - self.vehicle_bound))))
 
     def moving(self, t_end: float) -> bool:
         """True if wheel and vehicle both keep moving forward through the step for end force T'."""
-        p, dt = self.p, self.dt
-        return (self.Xw - dt * p.wheel_radius * t_end / p.inertia > self.wheel_bound
-                and self.Xv + dt * t_end / p.mass > self.vehicle_bound)
+        return self.Xw - self.kw * t_end > self.wheel_bound and self.Xv + self.kv * t_end > self.vehicle_bound
 
     def speeds(self, t_end: float) -> tuple[float, float, float, float]:
         """(v', omega', vehicle impulse, wheel impulse) for end force T'."""
-        p, dt = self.p, self.dt
-        xw = self.Xw - dt * p.wheel_radius * t_end / p.inertia
-        xv = self.Xv + dt * t_end / p.mass
+        p = self.p
+        xw = self.Xw - self.kw * t_end
+        xv = self.Xv + self.kv * t_end
         w_end, v_end = _coulomb(xw, self.wheel_bound), _coulomb(xv, self.vehicle_bound)
         return v_end, w_end, p.mass * (xv - v_end), p.inertia * (xw - w_end)
 
@@ -109,18 +115,17 @@ class _Step:
         """Slip distance that eq. (7c) leaves over the step for end force T', with the sign flipped [m]."""
         v_end, w_end, _, _ = self.speeds(t_end)
         vs_end = self.p.wheel_radius * w_end - v_end
-        return (self.p.creep_beta * (t_end - self.T) + self.damping * (self.T + t_end)
-                - 0.5 * self.dt * (self.vs + vs_end))
+        th = self.theta
+        return (self.p.creep_beta * (t_end - self.T) + self.damping * ((1.0 - th) * self.T + th * t_end)
+                - self.dt * ((1.0 - th) * self.vs + th * vs_end))
 
     def stick_force(self) -> float:
         """The unique root of `residual`: the end force if the contact adheres through the step [N]."""
         t_lin = self.offset / self.slope
         if self.moving(t_lin):
             return t_lin
-        p, dt = self.p, self.dt
         # Breakpoints of the piecewise-linear residual: where either Coulomb element starts or stops sliding.
-        kw = dt * p.wheel_radius / p.inertia
-        km = dt / p.mass
+        kw, km = self.kw, self.kv
         points = sorted({(self.Xw - self.wheel_bound) / kw, (self.Xw + self.wheel_bound) / kw,
                          (self.vehicle_bound - self.Xv) / km, (-self.vehicle_bound - self.Xv) / km})
         # Pick the linear piece where the residual crosses zero and solve it there.
@@ -206,14 +211,11 @@ class _Step:
 
     def residual_slope(self, t_end: float) -> float:
         """d residual / d T' at T' [m/N] (piecewise constant)."""
-        p, dt = self.p, self.dt
-        xw = self.Xw - dt * p.wheel_radius * t_end / p.inertia
-        xv = self.Xv + dt * t_end / p.mass
-        slope = p.creep_beta + self.damping
-        if abs(xw) > self.wheel_bound:
-            slope += 0.5 * dt * dt * p.wheel_radius ** 2 / p.inertia
-        if abs(xv) > self.vehicle_bound:
-            slope += 0.5 * dt * dt / p.mass
+        slope = self.p.creep_beta + self.theta * self.damping
+        if abs(self.Xw - self.kw * t_end) > self.wheel_bound:
+            slope += self.theta * self.dt * self.p.wheel_radius * self.kw
+        if abs(self.Xv + self.kv * t_end) > self.vehicle_bound:
+            slope += self.theta * self.dt * self.kv
         return slope
 
 
@@ -259,7 +261,7 @@ def _moving_onset_time(full: "_Step", t_target: float) -> float:
     p, dt, T = full.p, full.dt, full.T
     r, J, m = p.wheel_radius, p.inertia, p.mass
     k = r * r / J + 1.0 / m
-    half_alpha_v = full.damping / dt  # alpha*|V|/2 [m/(s·N)]
+    half_alpha_v = 0.5 * full.damping / dt  # alpha*|V|/2 [m/(s·N)]
     drive_rate = r * full.drive / J - r * full.wheel_bound / dt + full.vehicle_bound / dt - k * T  # G [m/s^2]
     a2 = 0.5 * (drive_rate - t_target * k)
     a1 = full.vs - half_alpha_v * T - t_target * half_alpha_v
@@ -282,7 +284,7 @@ def step(state: State, torque: float, p: ModelParams, dt: float) -> tuple[State,
     fast = _fast_stick(state, torque, p, dt)
     if fast is not None:
         return fast, StepResult(0.0, 0.0, dt * (p.resistance_torque + max(-torque, 0.0)),
-                                dt * resistance_force(p, state.vehicle_speed), -1.0)
+                                dt * resistance_force(p, state.vehicle_speed), 0, -1.0)
     return _general_step(state, torque, p, dt)
 
 
@@ -315,31 +317,63 @@ def _fast_stick(state: State, torque: float, p: ModelParams, dt: float) -> State
 
 
 def _general_step(state: State, torque: float, p: ModelParams, dt: float) -> tuple[State, StepResult]:
-    t0 = p.adhesion_force
-    sub = _Step(p, state, torque, dt)
-    t_stick = sub.stick_force()
-    if abs(t_stick) <= t0:
-        v, w, pv, pw = sub.speeds(t_stick)
-        return State(v, w, t_stick), StepResult(0.0, 0.0, pw, pv, -1.0)
+    """The reference step: stick if admissible; else adhere up to the instant |T| = T0 and slip from there.
 
-    sign = 1.0 if t_stick > 0.0 else -1.0
-    wheel_impulse = vehicle_impulse = 0.0
-    theta = 0.0
-    if abs(state.tangential_force) < t0:
-        # Adhesion ends inside this step: adhere up to the instant |T| = T0, then slip for the rest.
-        theta = _onset_fraction(p, state, torque, dt)
-        first = _Step(p, state, torque, theta * dt)
-        v, w, vehicle_impulse, wheel_impulse = first.speeds(sign * t0)
+    Falling friction (T01 < T0): the slip is an impulse.  At |T| = T0 with the drive still pushing, no force in
+    Gamma balances (7c) but the one the spring releases to: T jumps to +-T01 = phi(+-inf) while the contact slips
+    beta*(T0 - T01) in zero time (7c integrated across the instant; every other term is bounded), and the rest
+    of the step starts again from adhesion.  This is the dt -> 0 limit of the implicit slip solution, taken
+    exactly, so no result depends on dt through the slip.
+    Coulomb friction (T01 = T0): the contact slides with T = +-T0 and a finite v_ss, implicit over the rest.
+    """
+    t0, t01 = p.adhesion_force, p.sliding_force
+    slip = wheel_impulse = vehicle_impulse = 0.0
+    events, first_fraction, end_velocity = 0, -1.0, 0.0
+    done = 0.0  # part of the step already taken [s]
+    for _ in range(1000):  # each pass either finishes the step or ends at an impulsive slip
+        remaining = dt - done
+        sub = _Step(p, state, torque, remaining)
+        t_stick = sub.stick_force()
+        if abs(t_stick) <= t0:
+            v, w, pv, pw = sub.speeds(t_stick)
+            state = State(v, w, t_stick)
+            wheel_impulse += pw
+            vehicle_impulse += pv
+            break
+        sign = 1.0 if t_stick > 0.0 else -1.0
+        theta = 0.0
+        if abs(state.tangential_force) < t0:
+            # Adhesion ends inside the rest of the step: adhere up to the instant |T| = T0.
+            theta = _onset_fraction(p, state, torque, remaining)
+            v, w, pv, pw = _Step(p, state, torque, theta * remaining).speeds(sign * t0)
+            state = State(v, w, sign * t0)
+            wheel_impulse += pw
+            vehicle_impulse += pv
+        if first_fraction < 0.0:
+            first_fraction = (done + theta * remaining) / dt
+        events += 1
+        done += theta * remaining
+        if t01 < t0:
+            slip += sign * p.creep_beta * (t0 - t01)
+            state = State(state.vehicle_speed, state.wheel_speed, sign * t01)
+            if done >= dt:
+                break
+            continue
+        rest = dt - done
+        if rest <= 0.0:
+            break
+        sub = _Step(p, state, torque, rest, theta=1.0)
+        u = sub.slip_velocity(sign)
+        v, w, pv, pw = sub.speeds(sign * t0)
         state = State(v, w, sign * t0)
-    rest = dt - theta * dt
-    if rest <= 0.0:
-        return state, StepResult(0.0, 0.0, wheel_impulse, vehicle_impulse, theta)
-    sub = _Step(p, state, torque, rest)
-    u = sub.slip_velocity(sign)
-    t_end = sign * phi_scalar(u, t0, p.sliding_force, p.friction_decay_velocity)
-    v, w, pv, pw = sub.speeds(t_end)
-    result = StepResult(sign * u * rest, sign * u, wheel_impulse + pw, vehicle_impulse + pv, theta)
-    return State(v, w, t_end), result
+        slip += sign * u * rest
+        end_velocity = sign * u
+        wheel_impulse += pw
+        vehicle_impulse += pv
+        break
+    else:
+        raise RuntimeError(f"step did not finish after 1000 slip events in dt = {dt!r} s from {state!r}")
+    return state, StepResult(slip, end_velocity, wheel_impulse, vehicle_impulse, events, first_fraction)
 
 
 @dataclass
@@ -348,7 +382,7 @@ class StepCounters:
 
     steps: int = 0
     slip_steps: int = 0  #: steps in which the contact slipped
-    onsets: int = 0  #: slip events: steps that slip after a step that did not
+    onsets: int = 0  #: slip events (adhesion -> slip transitions)
     wheel_impulse: float = 0.0  #: total angular impulse of brake + rolling resistance [N·m·s]
     vehicle_impulse: float = 0.0  #: total impulse of the motion resistance [N·s]
     drive_impulse: float = 0.0  #: total integral of the applied torque, brakes counted as 0 [N·m·s]
@@ -390,7 +424,6 @@ class Simulator:
         self.state = check_state(state, params)
         self.step_count = 0
         self.counters = StepCounters()
-        self._prev_slip = False  # whether the last step slipped (to count slip events, not slipping steps)
 
     @property
     def time_ns(self) -> int:
@@ -408,7 +441,6 @@ class Simulator:
         self.state = check_state(state, self.params)
         self.step_count = 0
         self.counters = StepCounters()
-        self._prev_slip = False
 
     def advance(self, torques, steps_per_sample: int) -> Samples:
         """Run len(torques) physics steps (torques = mean axle torque per step [N·m]), sampling every
@@ -437,7 +469,6 @@ class Simulator:
         wheel_imp = veh_imp = drive_imp = slip_total = 0.0
         slip_steps = onsets = 0
         v, w, T = self.state
-        prev_slip = self._prev_slip
         i = 0
         for k in range(n_samples):
             period_slip = 0.0
@@ -467,7 +498,6 @@ class Simulator:
                     T = t_end
                     wheel_imp += dt * wheel_resist
                     veh_imp += dt * F
-                    prev_slip = False
                     continue
                 # --- everything else: the reference step ------------------------------------------------
                 (v, w, T), res = _general_step(State(v, w, T), M, p, dt)
@@ -477,16 +507,14 @@ class Simulator:
                     period_slip += res.slip_distance
                     period_flag = 1
                     slip_steps += 1
-                    if not prev_slip:  # a slip event: adhesion -> slip, timed inside the step
-                        onsets += 1
-                        c.onset_times.append((self.step_count + i - 1 + max(res.onset_fraction, 0.0)) * dt)
-                prev_slip = res.slip_distance != 0.0
+                if res.events:
+                    onsets += res.events
+                    c.onset_times.append((self.step_count + i - 1 + res.first_event_fraction) * dt)
             out_w[k], out_v[k], out_T[k], out_M[k] = w, v, T, M
             out_slip[k] = period_slip / (steps_per_sample * dt)
             out_flag[k] = period_flag
             slip_total += period_slip
         self.state = State(v, w, T)
-        self._prev_slip = prev_slip
         first = self.step_count
         self.step_count += n
         c.steps += n
