@@ -56,6 +56,12 @@ def resistance_force(p: ModelParams, speed: float) -> float:
     return p.resistance_force + s * (p.resistance_force_per_speed + s * p.resistance_force_per_speed_squared)
 
 
+def rolling_acceleration(p: ModelParams, drive: float, wheel_resist: float, force_resist: float, force: float) -> float:
+    """d(r*omega + v)/dt [m/s^2] from (7a), (7b) for a wheel and vehicle moving forward."""
+    r, J, m = p.wheel_radius, p.inertia, p.mass
+    return r / J * (drive - wheel_resist - 2.0 * r * force) + (2.0 * force - force_resist) / m
+
+
 def _coulomb(free: float, bound: float) -> float:
     """Implicit Coulomb element: the velocity after a step whose friction impulse is at most `bound` [same unit]."""
     if free > bound:
@@ -84,9 +90,14 @@ class _Step:
         self.p, self.dt, self.theta, self.T = p, dt, theta, T
         self.drive = torque if torque > 0.0 else 0.0
         brake = -torque if torque < 0.0 else 0.0
-        self.wheel_bound = dt * (p.resistance_torque + brake) / p.inertia  # [rad/s]
-        self.vehicle_bound = dt * resistance_force(p, v) / p.mass  # [m/s]
-        self.damping = dt * p.creep_alpha * abs(r * w + v)  # dt*alpha*|V| [m/N]
+        wheel_resist = p.resistance_torque + brake
+        force_resist = resistance_force(p, v)
+        self.wheel_bound = dt * wheel_resist / p.inertia  # [rad/s]
+        self.vehicle_bound = dt * force_resist / p.mass  # [m/s]
+        # creep damping alpha*|V| at the weighted time of the step, V = r*omega + v predicted from the
+        # accelerations at its start: keeps the product alpha*V*T second order without an implicit V
+        rolling = r * w + v + theta * dt * rolling_acceleration(p, self.drive, wheel_resist, force_resist, T)
+        self.damping = dt * p.creep_alpha * abs(rolling)  # dt*alpha*|V| [m/N]
         self.vs = r * w - v
         # omega' = Xw - kw*T', v' = Xv + kv*T' before the Coulomb elements act
         self.Xw = w + dt * (self.drive - 2.0 * r * (1.0 - theta) * T) / p.inertia
@@ -225,9 +236,21 @@ def _onset_fraction(p: ModelParams, state: State, torque: float, dt: float) -> f
     full = _Step(p, state, torque, dt)
     sign = 1.0 if full.stick_force() > 0.0 else -1.0
     if full.moving(sign * t0) and full.moving(state.tangential_force):
+        # The quadratic is exact but for the predicted creep damping; two secant steps on the exact stick
+        # force take the rest.
         tau = _moving_onset_time(full, sign * t0)
         if 0.0 < tau <= dt and _Step(p, state, torque, tau).moving(sign * t0):
-            return tau / dt
+            g = lambda x: abs(_Step(p, state, torque, x).stick_force()) - t0
+            a, fa = tau, g(tau)
+            b = tau * (1.0 - 1e-7) if fa > 0.0 else min(dt, tau * (1.0 + 1e-7))
+            fb = g(b)
+            for _ in range(3):
+                if fa == 0.0 or fa == fb:
+                    break
+                a, fa, b, fb = a - fa * (a - b) / (fa - fb), None, a, fa
+                fa = g(a)
+            if 0.0 < a <= dt:
+                return a / dt
     a, fa = 0.0, abs(state.tangential_force) - t0  # < 0
     b, fb = 1.0, abs(_Step(p, state, torque, dt).stick_force()) - t0  # > 0
     side = 0
@@ -300,10 +323,11 @@ def _fast_stick(state: State, torque: float, p: ModelParams, dt: float) -> State
         drive, wheel_resist = torque, p.resistance_torque
     else:
         drive, wheel_resist = 0.0, p.resistance_torque - torque
+    F = resistance_force(p, v)
     cw = dt / J * wheel_resist
-    cv = dt / m * resistance_force(p, v)
-    V = r * w + v
+    cv = dt / m * F
     half_dt = 0.5 * dt
+    V = r * w + v + half_dt * (r / J * (drive - wheel_resist - 2.0 * r * T) + (2.0 * T - F) / m)
     hdamp = half_dt * p.creep_alpha * V
     Xw = w + dt / J * (drive - r * T)
     Xv = v + dt / m * T
@@ -484,7 +508,7 @@ class Simulator:
                 cw = dt_J * wheel_resist
                 F = fa + abs(v) * (fb + abs(v) * fc)
                 cv = dt_m * F
-                V = r * w + v
+                V = r * w + v + half_dt * (r / J * (drive - wheel_resist - 2.0 * r * T) + (2.0 * T - F) / m)
                 hdamp = half_dt_alpha * V
                 Xw = w + dt_J * (drive - r * T)
                 Xv = v + dt_m * T
