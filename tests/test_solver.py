@@ -103,7 +103,7 @@ def test_convergence_as_dt_halves_three_times(capsys):
         orders = np.log2(e[:-1] / e[1:])
         report.append(f"{name}: errors {e} -> observed orders {orders}")
         assert np.all(np.diff(e) < 0), f"{name} must converge monotonically: {e}"
-        assert np.all(orders > 0.9), f"{name} must converge at least first order: {orders}"
+        assert np.all(orders > 1.7), f"{name} must converge at second order: {orders}"
     with capsys.disabled():
         print("\n" + "\n".join(report))
     # the slip-velocity history (slip distance per 1 ms period) converges: same events, same periods
