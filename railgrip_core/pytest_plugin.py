@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import glob
 import os
+import warnings
 from pathlib import Path
 
 import pytest
@@ -93,12 +94,18 @@ def railgrip_bag(railgrip_bag_path: Path, _railgrip_run_cache: dict):
     from .errors import BagError
     from .testing import load_run
 
+    from .bag import BagRecoveryWarning
+
     key = os.path.realpath(railgrip_bag_path)
     if key not in _railgrip_run_cache:
         try:
-            _railgrip_run_cache[key] = load_run(railgrip_bag_path)
+            _railgrip_run_cache[key] = load_run(railgrip_bag_path)  # warns if the bag was cut
         except BagError as err:
             _railgrip_run_cache[key] = err
+    else:
+        cached = _railgrip_run_cache[key]
+        if not isinstance(cached, BagError) and cached.recovered:  # every test on a cut bag says so
+            warnings.warn(BagRecoveryWarning(f"{cached.path}: " + "; ".join(cached.notes)), stacklevel=2)
     cached = _railgrip_run_cache[key]
     if isinstance(cached, BagError):
         pytest.fail(f"railgrip bag unusable: {cached}", pytrace=False)

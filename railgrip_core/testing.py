@@ -1,0 +1,640 @@
+"""Test recorded runs with pytest, without ROS: load a bag into arrays, assert on the grip behaviour,
+re-simulate it with its recorded inputs.
+
+```python
+from railgrip_core.testing import load_run, assert_vibration_onset, assert_vibrations_end
+
+def test_paper_run():
+    run = load_run("bags/paper_emu.mcap")
+    assert_vibration_onset(run, between=(4.0, 4.5))     # [s]
+    assert_vibrations_end(run, between=(5.7, 6.3))      # [s]
+```
+
+Times are sim time [s]: a bag's log time is the sim time at the end of each publish period
+(`railgrip_core.recording`).  The analysis is `railgrip_core.analysis`; this module only feeds it a bag and
+words the failures so that they say what was found instead.
+
+Re-simulation (`resimulate`, `assert_matches_resimulation`) runs the core again from the bag's provenance
+(parameters, rates, initial state) with the bag's own record of the input:
+
+* ``input="commands"``: the `torque_cmd` messages at their arrival sim time, each applied from the first physics
+  step that starts at or after it (the node's rule), through the node's torque limit.  This rebuilds the exact
+  per-step input, so the outputs must agree bit for bit; it is used only when the rebuilt input reproduces
+  the recorded `applied_torque` at every period end exactly.
+* ``input="applied_torque"``: the recorded `applied_torque` held over each publish period (zero-order hold).
+  It is the torque of the period's *last* physics step, so wherever the input changes inside a period
+  (a ramp, a command arriving between two publishes) it is off by up to one period of the input's change,
+  and stick-slip, being a threshold phenomenon, then shifts slip events by a period or more.  The honest
+  comparison is therefore not pointwise in the vibrations: see `ZOH_TOLERANCES`.
+* ``input="auto"`` (default): "commands" when it is exact, else "applied_torque".
+* ``input="scenario"``: the scenario's torque table (batch bags: the exact input of `railgrip simulate`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .analysis import DEFAULT_MAX_GAP, Onset, VibrationInterval, quasi_static_threshold, slip_events, slip_onset
+from .analysis import dominant_frequency as _dominant_frequency
+from .analysis import vibration_intervals as _vibration_intervals
+from .bag import BagRecoveryWarning, TopicSeries, read_bag
+from .errors import BagError, ParameterError, RailgripError
+from .params import ModelParams
+from .recording import PROVENANCE, params_from_provenance
+from .solver import Samples, Simulator, State, rate_to_period_ns, steps_per_sample
+from .topics import CLOCK_TOPIC, COMMAND_TOPIC, STATE_TOPICS
+
+__all__ = [
+    "Run", "Series", "RunWarning", "load_run", "onset", "onset_time", "onset_torque", "vibration_intervals",
+    "vibrations_end", "dominant_frequency", "assert_vibration_onset", "assert_no_slip", "assert_vibrations_end",
+    "resimulate", "resimulation_input", "compare_resimulation", "assert_matches_resimulation", "ZOH_TOLERANCES",
+    "BagError", "BagRecoveryWarning",
+]
+
+_TIME_SLACK = 0.5e-9  # [s]: window edges are inclusive; sample times are whole ns
+
+
+class RunWarning(UserWarning):
+    """A bag was read, but not all of it lines up (a state topic lacks some periods)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Series:
+    """Messages of one topic at their own times (commands arrive when they arrive)."""
+
+    log_time_ns: np.ndarray  #: [ns] int64
+    t: np.ndarray  #: [s]
+    values: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One recorded run: the state topics on one time base (one row per publish period) plus provenance.
+
+    Array attributes, one value per publish period, taken at its end: `t` [s], `time_ns` [ns],
+    `wheel_speed` ω [rad/s], `vehicle_speed` v [m/s], `tangential_force` T per wheel [N], `slip_velocity`
+    [m/s], `slip_state` (uint8, 1 if the contact slipped in the period), `applied_torque` M after limits [N·m].
+    `torque_cmd` is a `Series` of the commands at their arrival sim time; `clock` the /clock values [s].
+    """
+
+    path: str
+    namespace: str  #: "" or e.g. "/ws1"
+    time_ns: np.ndarray
+    wheel_speed: np.ndarray
+    vehicle_speed: np.ndarray
+    tangential_force: np.ndarray
+    slip_velocity: np.ndarray
+    slip_state: np.ndarray
+    applied_torque: np.ndarray
+    torque_cmd: Series
+    clock: np.ndarray
+    provenance: dict[str, Any]  #: the `railgrip` metadata record, JSON values decoded; {} if absent
+    recovered: bool  #: the file was cut; only its complete chunks were read
+    topics: dict[str, TopicSeries] = field(repr=False)  #: every topic as read, names as in the bag
+    metadata: dict[str, dict[str, str]] = field(repr=False)  #: every metadata record, raw strings
+    notes: tuple[str, ...] = ()  #: what load_run had to drop or recover, for messages
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times [s]."""
+        return self.time_ns * 1e-9
+
+    def __len__(self) -> int:
+        return len(self.time_ns)
+
+    # --- provenance ----------------------------------------------------------------------------------
+    @property
+    def params(self) -> ModelParams | None:
+        """The model parameters the run was recorded with; None if the bag has no provenance."""
+        record = self.metadata.get(PROVENANCE)
+        if not record or "params" not in record:
+            return None
+        try:
+            return params_from_provenance(record)
+        except (ParameterError, TypeError, ValueError) as err:
+            raise BagError(self.path, f"provenance `params` is unusable: {err}") from None
+
+    @property
+    def scenario(self) -> dict | None:
+        """The scenario as read by the recorder (torque table, duration, rates), if recorded."""
+        value = self.provenance.get("scenario")
+        return value if isinstance(value, dict) else None
+
+    @property
+    def physics_rate(self) -> float | None:
+        """[Hz]"""
+        return _float_or_none(self.provenance.get("physics_rate"))
+
+    @property
+    def publish_rate(self) -> float | None:
+        """[Hz]"""
+        return _float_or_none(self.provenance.get("publish_rate"))
+
+    @property
+    def initial_state(self) -> State | None:
+        """The state at sim time 0 (from the provenance, else from the scenario)."""
+        init = self.provenance.get("initial_state")
+        if not isinstance(init, Mapping) and self.scenario is not None:
+            init = self.scenario.get("initial_state") or {}
+        if not isinstance(init, Mapping):
+            return None
+        return State(*(float(init.get(k, 0.0)) for k in State._fields))
+
+    @property
+    def railgrip_version(self) -> str | None:
+        value = self.provenance.get("railgrip_version")
+        return None if value is None else str(value)
+
+    @property
+    def source(self) -> str | None:
+        """Who recorded it: "railgrip simulate", "railgrip_sim node", ..."""
+        value = self.provenance.get("source")
+        return None if value is None else str(value)
+
+    @property
+    def duration(self) -> float:
+        """Sim time of the last sample [s] (0.0 for an empty run)."""
+        return float(self.time_ns[-1]) * 1e-9 if len(self) else 0.0
+
+    def samples(self) -> Samples:
+        """The run as a `Samples` block (the solver's output type), for code written against the core."""
+        return Samples(self.time_ns, self.wheel_speed, self.vehicle_speed, self.tangential_force,
+                       self.applied_torque, self.slip_velocity, self.slip_state)
+
+
+def _float_or_none(value) -> float | None:
+    try:
+        return None if value is None else float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _decode_provenance(record: Mapping[str, str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, text in record.items():
+        try:
+            out[key] = json.loads(text)
+        except (TypeError, ValueError):
+            out[key] = text  # plain strings such as the version
+    return out
+
+
+# --- loading -----------------------------------------------------------------------------------------
+
+def _namespaces(run_topics: Mapping[str, TopicSeries]) -> dict[str, dict[str, str]]:
+    """namespace -> {state topic: its name in the bag}.  The batch path writes relative names ("wheel_speed"),
+    a recorder absolute ones ("/wheel_speed", "/ws1/wheel_speed"); "" and "/" both mean no namespace."""
+    found: dict[str, dict[str, str]] = {}
+    for name, series in run_topics.items():
+        head, _, base = name.rpartition("/")
+        if base in STATE_TOPICS and STATE_TOPICS[base][0] == series.msgtype:
+            found.setdefault(head.strip("/"), {})[base] = name
+    return found
+
+
+def load_run(path, *, namespace: str | None = None) -> Run:
+    """Read a railgrip bag into a `Run` (no ROS needed).
+
+    `namespace`: which wheelset to take when a bag holds several (e.g. "/ws1"); by default the only one.
+    Raises `BagError` naming the file and what is wrong (missing, empty, not MCAP, corrupt, not a railgrip
+    bag, no state topics); a cut file is read up to its last complete chunk with a `BagRecoveryWarning`.
+    """
+    path = os.fspath(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            bag = read_bag(path)
+        except BagError:
+            raise
+        except RailgripError as err:  # the reader's own errors always name the file; keep that promise here
+            raise BagError(path, str(err)) from None
+    notes = []
+    for w in caught:  # re-issue from here, so the warning points at the caller's line
+        if issubclass(w.category, BagRecoveryWarning):
+            notes.append(str(w.message).removeprefix(f"{bag.path}: "))
+        warnings.warn(w.message, w.category, stacklevel=2)
+
+    spaces = _namespaces(bag.topics)
+    if namespace is not None:
+        ns = namespace.strip("/")
+        if ns not in spaces:
+            raise BagError(path, f"no state topics under namespace {namespace!r}; namespaces present: "
+                                 f"{sorted('/' + s for s in spaces) or 'none'}")
+    elif len(spaces) == 1:
+        ns = next(iter(spaces))
+    elif not spaces:
+        raise BagError(path, f"no railgrip state topics ({', '.join(STATE_TOPICS)}) with their types; "
+                             f"topics present: {sorted(bag.topics)}")
+    else:
+        raise BagError(path, f"holds several wheelsets {sorted('/' + s for s in spaces)}; "
+                             f"pass namespace= to choose one")
+    names = spaces[ns]
+    missing = sorted(set(STATE_TOPICS) - set(names))
+    if missing:
+        raise BagError(path, f"state topics {missing} are missing (namespace {'/' + ns!r}); "
+                             f"topics present: {sorted(bag.topics)}")
+
+    def full(base: str) -> str:
+        return names[base]
+
+    series = {base: bag.topics[full(base)] for base in STATE_TOPICS}
+    for base, s in series.items():
+        if len(s.log_time_ns) > 1 and np.any(np.diff(s.log_time_ns) <= 0):
+            k = int(np.flatnonzero(np.diff(s.log_time_ns) <= 0)[0])
+            raise BagError(path, f"topic {full(base)!r} repeats sim time {s.log_time_ns[k + 1] * 1e-9:.9f} s "
+                                 f"(message {k + 1}): two runs or a reset in one bag")
+    common = series["wheel_speed"].log_time_ns
+    for s in series.values():
+        common = np.intersect1d(common, s.log_time_ns, assume_unique=True)
+    longest = max(len(s.log_time_ns) for s in series.values())
+    if len(common) < longest:
+        dropped = longest - len(common)
+        last_common = common[-1] if len(common) else -1
+        only_tail = all(np.all(s.log_time_ns[~np.isin(s.log_time_ns, common)] > last_common)
+                        for s in series.values())
+        if not (bag.recovered and only_tail):
+            short = sorted(full(b) for b, s in series.items() if len(s.log_time_ns) < longest)
+            message = (f"{path}: {dropped} publish periods lack some state topic ({', '.join(short)}) and "
+                       f"were dropped; {len(common)} periods kept")
+            warnings.warn(RunWarning(message), stacklevel=2)
+            notes.append(message.removeprefix(f"{path}: "))
+    if len(common) == 0:
+        raise BagError(path, "no publish period with all six state topics: the run is empty")
+
+    def column(base: str) -> np.ndarray:
+        s = series[base]
+        keep = np.isin(s.log_time_ns, common, assume_unique=True)
+        return np.asarray(s.values)[keep]
+
+    cmd = next((bag.topics[n] for n in (f"/{ns}/{COMMAND_TOPIC}" if ns else f"/{COMMAND_TOPIC}", COMMAND_TOPIC)
+                if n in bag.topics), None)
+    if cmd is not None and cmd.msgtype == "std_msgs/msg/Float64":
+        torque_cmd = Series(cmd.log_time_ns, cmd.t, np.asarray(cmd.values, dtype=float))
+    else:
+        torque_cmd = Series(np.empty(0, dtype=np.int64), np.empty(0), np.empty(0))
+    clock = bag.topics.get(CLOCK_TOPIC)
+    record = bag.metadata.get(PROVENANCE, {})
+    return Run(
+        path=path, namespace="/" + ns if ns else "", time_ns=common.astype(np.int64), wheel_speed=column("wheel_speed"),
+        vehicle_speed=column("vehicle_speed"), tangential_force=column("tangential_force"),
+        slip_velocity=column("slip_velocity"), slip_state=column("slip_state").astype(np.uint8),
+        applied_torque=column("applied_torque"), torque_cmd=torque_cmd,
+        clock=np.asarray(clock.values, dtype=float) if clock is not None else np.empty(0),
+        provenance=_decode_provenance(record), recovered=bag.recovered, topics=dict(bag.topics),
+        metadata={k: dict(v) for k, v in bag.metadata.items()}, notes=tuple(notes))
+
+
+# --- helpers -----------------------------------------------------------------------------------------
+
+def onset(run: Run) -> Onset | None:
+    """The first frictional slip (`analysis.slip_onset`): time [s], applied torque [N·m], force [N]; or None."""
+    return slip_onset(run.t, run.slip_state, run.applied_torque, run.tangential_force)
+
+
+def onset_time(run: Run) -> float | None:
+    """End of the first publish period in which the contact slipped [s]; None if it never slipped."""
+    found = onset(run)
+    return None if found is None else found.time
+
+
+def onset_torque(run: Run) -> float | None:
+    """Applied axle torque at the onset [N·m]; None if the contact never slipped."""
+    found = onset(run)
+    return None if found is None else found.torque
+
+
+def vibration_intervals(run: Run, max_gap: float = DEFAULT_MAX_GAP) -> list[VibrationInterval]:
+    """Runs of slip events with no adhesion gap longer than `max_gap` [s] (`analysis.vibration_intervals`)."""
+    return _vibration_intervals(run.t, run.slip_state, run.tangential_force, max_gap)
+
+
+def vibrations_end(run: Run, max_gap: float = DEFAULT_MAX_GAP) -> float | None:
+    """End of the last vibration interval [s]; None if the contact never slipped.  Vibrations still going at
+    the end of the recording (last slip within `max_gap` of the last sample) also give None: they have not
+    ended in the run."""
+    intervals = vibration_intervals(run, max_gap)
+    if not intervals or run.duration - intervals[-1].end <= max_gap:
+        return None
+    return intervals[-1].end
+
+
+def dominant_frequency(run: Run, between: tuple[float, float] | None = None) -> float:
+    """Peak of the tangential-force spectrum [Hz] over `between` [s], by default over the first vibration
+    interval; nan if the window holds fewer than 8 samples or the run has no vibration."""
+    if between is None:
+        intervals = vibration_intervals(run)
+        if not intervals:
+            return float("nan")
+        between = (intervals[0].start, intervals[0].end)
+    a, b = _window(between)
+    keep = (run.t >= a - _TIME_SLACK) & (run.t <= b + _TIME_SLACK)
+    return _dominant_frequency(run.t[keep], run.tangential_force[keep])
+
+
+def _window(between) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in between)
+    except (TypeError, ValueError):
+        raise ValueError(f"`between` must be a pair (t_start, t_end) [s], got {between!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or a > b:
+        raise ValueError(f"`between` must be finite with t_start <= t_end [s], got {between!r}")
+    return a, b
+
+
+def _inside(t: float, a: float, b: float) -> bool:
+    return a - _TIME_SLACK <= t <= b + _TIME_SLACK
+
+
+def _where(run: Run) -> str:
+    return os.path.basename(run.path)
+
+
+def _no_slip_detail(run: Run) -> str:
+    """"peak |T| was 20150 N = 0.92 T0 (at 4.500 s; peak |M| 21000 N·m, ...)" for messages."""
+    if len(run) == 0:
+        return "the run has no samples"
+    k = int(np.argmax(np.abs(run.tangential_force)))
+    peak = abs(float(run.tangential_force[k]))
+    text = f"peak |T| was {peak:.0f} N"
+    p = run.params
+    if p is not None:
+        text += f" = {peak / p.adhesion_force:.2f} T0"
+    text += f" at {run.t[k]:.3f} s"
+    m = float(np.max(np.abs(run.applied_torque)))
+    text += f"; peak |M| was {m:.0f} N·m"
+    if p is not None:
+        text += f" (quasi-static threshold {quasi_static_threshold(p):.0f} N·m traction, " \
+                f"{quasi_static_threshold(p, braking=True):.0f} N·m braking)"
+    return text
+
+
+def _intervals_text(intervals: list[VibrationInterval]) -> str:
+    shown = ", ".join(f"{iv.start:.3f}-{iv.end:.3f} s ({iv.events} events)" for iv in intervals[:4])
+    more = f" and {len(intervals) - 4} more" if len(intervals) > 4 else ""
+    return f"{len(intervals)} vibration interval{'s' if len(intervals) != 1 else ''}: {shown}{more}"
+
+
+def _torque_at(run: Run, t: float) -> float:
+    k = int(np.clip(np.searchsorted(run.t, t - _TIME_SLACK), 0, len(run) - 1))
+    return float(run.applied_torque[k])
+
+
+# --- assertions --------------------------------------------------------------------------------------
+
+def assert_vibration_onset(run: Run, between: tuple[float, float]) -> Onset:
+    """The first frictional slip falls in `between` = (t_a, t_b) [s], edges included.  Returns the onset."""
+    a, b = _window(between)
+    found = onset(run)
+    expected = f"{_where(run)}: expected vibration onset in [{a:g}, {b:g}] s"
+    if found is None:
+        raise AssertionError(f"{expected}, found no slip at all; {_no_slip_detail(run)}")
+    if not _inside(found.time, a, b):
+        raise AssertionError(f"{expected}, found onset at {found.time:.3f} s at M = {found.torque:.0f} N·m "
+                             f"(T = {found.force:.0f} N)")
+    return found
+
+
+def assert_no_slip(run: Run) -> None:
+    """The contact adhered in every publish period of the run."""
+    found = onset(run)
+    if found is not None:
+        intervals = vibration_intervals(run)
+        raise AssertionError(
+            f"{_where(run)}: expected no slip, found onset at {found.time:.3f} s at M = {found.torque:.0f} N·m; "
+            f"{int(np.count_nonzero(run.slip_state))} slipping periods in {_intervals_text(intervals)}")
+
+
+def assert_vibrations_end(run: Run, between: tuple[float, float], max_gap: float = DEFAULT_MAX_GAP) -> float:
+    """The last vibration interval ends in `between` [s] (and the contact adheres for the rest of the run).
+    Returns the end time [s]."""
+    a, b = _window(between)
+    expected = f"{_where(run)}: expected vibrations to end in [{a:g}, {b:g}] s"
+    intervals = vibration_intervals(run, max_gap)
+    if not intervals:
+        raise AssertionError(f"{expected}, found no slip at all; {_no_slip_detail(run)}")
+    last = intervals[-1]
+    if run.duration - last.end <= max_gap:
+        raise AssertionError(f"{expected}, found vibrations still going at the end of the run "
+                             f"(last slip at {last.end:.3f} s, run ends at {run.duration:.3f} s); "
+                             f"{_intervals_text(intervals)}")
+    if not _inside(last.end, a, b):
+        raise AssertionError(f"{expected}, found them ending at {last.end:.3f} s at M = "
+                             f"{_torque_at(run, last.end):.0f} N·m; {_intervals_text(intervals)}")
+    return last.end
+
+
+# --- re-simulation -----------------------------------------------------------------------------------
+
+def _setup(run: Run) -> tuple[ModelParams, float, int, int, State]:
+    """(params, physics rate [Hz], steps per period, period [ns], initial state) from the provenance."""
+    p = run.params
+    if p is None:
+        raise BagError(run.path, "has no `railgrip` provenance record with `params`: cannot re-simulate")
+    physics, publish = run.physics_rate, run.publish_rate
+    if physics is None or publish is None:
+        raise BagError(run.path, "provenance lacks `physics_rate`/`publish_rate`: cannot re-simulate")
+    state = run.initial_state
+    if state is None:
+        raise BagError(run.path, "provenance has no `initial_state` (nor a scenario with one): cannot re-simulate")
+    per = steps_per_sample(physics, publish)
+    period_ns = rate_to_period_ns(publish, "publish_rate")
+    if len(run) == 0:
+        raise BagError(run.path, "has no samples to re-simulate")
+    if np.any(run.time_ns % period_ns) or run.time_ns[0] < period_ns:
+        k = int(np.flatnonzero((run.time_ns % period_ns) | (run.time_ns < period_ns))[0])
+        raise BagError(run.path, f"sample time {run.time_ns[k]} ns is not the end of a publish period "
+                                 f"({period_ns} ns): not sim-time stamps from t = 0")
+    return p, physics, per, period_ns, state
+
+
+def _max_torque(run: Run) -> float | None:
+    """The node's torque limit [N·m], if the provenance records one (`max_torque`, top level or node settings)."""
+    for holder in (run.provenance, run.provenance.get("node_settings"), run.provenance.get("settings")):
+        if isinstance(holder, Mapping) and holder.get("max_torque") not in (None, ""):
+            value = _float_or_none(holder.get("max_torque"))
+            if value is not None and value > 0.0:
+                return value
+    return None
+
+
+def _command_inputs(run: Run, n_steps: int, dt_ns: int) -> list[np.ndarray]:
+    """Per-step torques rebuilt from the commands, under each plausible arrival rule: a command that arrived
+    at sim time a applies from the first step starting at or after a (the node's rule), or one step later."""
+    cmd = run.torque_cmd
+    if len(cmd) == 0:
+        return []
+    order = np.argsort(cmd.log_time_ns, kind="stable")
+    arrive, values = cmd.log_time_ns[order], cmd.values[order]
+    limit = _max_torque(run)
+    if limit is not None:
+        values = np.clip(values, -limit, limit)
+    starts = np.arange(n_steps, dtype=np.int64) * dt_ns
+    out = []
+    for side in ("right", "left"):  # a <= start ; a < start
+        k = np.searchsorted(arrive, starts, side=side) - 1
+        out.append(np.where(k >= 0, values[np.maximum(k, 0)], 0.0))
+    return out
+
+
+def resimulation_input(run: Run, input: str = "auto") -> tuple[np.ndarray, str]:
+    """(mean axle torque per physics step [N·m], the input used: "commands", "applied_torque" or "scenario").
+
+    Covers physics steps 0 ... up to the end of the last recorded period.  See the module docstring for what
+    each input means and how exact it is.
+    """
+    if input not in ("auto", "commands", "applied_torque", "scenario"):
+        raise ValueError(f"`input` must be 'auto', 'commands', 'applied_torque' or 'scenario', got {input!r}")
+    p, physics, per, period_ns, _ = _setup(run)
+    dt_ns = period_ns // per
+    n_periods = int(run.time_ns[-1] // period_ns)
+    n_steps = n_periods * per
+    period_index = run.time_ns // period_ns - 1  # recorded period k ends at (k+1)*period
+    last_steps = period_index * per + per - 1
+    if input in ("auto", "commands"):
+        for torques in _command_inputs(run, n_steps, dt_ns):
+            if np.array_equal(torques[last_steps], run.applied_torque):
+                return torques, "commands"
+        if input == "commands":
+            why = ("has no torque_cmd messages" if len(run.torque_cmd) == 0 else
+                   "has torque_cmd messages that do not reproduce the recorded applied_torque at the period "
+                   "ends (a limit, timeout or lost command the bag does not record)")
+            raise BagError(run.path, f"{why}: input='commands' is not exact; use input='applied_torque'")
+    if input == "scenario":
+        from .profiles import TorqueProfile
+
+        if run.scenario is None or "torque" not in run.scenario:
+            raise BagError(run.path, "provenance has no scenario torque table: input='scenario' is unavailable")
+        profile = TorqueProfile.from_pairs(run.scenario["torque"])
+        return profile.step_means(n_steps, dt_ns * 1e-9), "scenario"
+    # zero-order hold of the recorded applied torque; a period the bag lacks takes the next recorded value
+    fill = np.searchsorted(period_index, np.arange(n_periods), side="left")
+    held = run.applied_torque[np.minimum(fill, len(run) - 1)]
+    return np.repeat(held, per), "applied_torque"
+
+
+def resimulate(run: Run, input: str = "auto") -> Samples:
+    """Run the core again with the bag's parameters, rates, initial state and recorded input (see
+    `resimulation_input`); returns the `Samples` at the run's own sample times (arrays line up with run.t)."""
+    p, physics, per, period_ns, state = _setup(run)
+    torques, _ = resimulation_input(run, input)
+    try:
+        sim = Simulator(p, physics, state)
+    except ValueError as err:
+        raise BagError(run.path, f"provenance does not make a valid simulator: {err}") from None
+    full = sim.advance(torques, per)
+    k = run.time_ns // period_ns - 1
+    return Samples(*(getattr(full, f)[k] for f in Samples.__dataclass_fields__))
+
+
+# Tolerances for input="applied_torque" (zero-order hold); measured on the reference bags (bags/README.md):
+#  * speeds: pointwise, relative to the run's peak |value|.  The hold leads a ramp by half a period on
+#    average, which moves the speeds by ~2.5e-4 of their peak on the paper run;
+#  * tangential force: pointwise only where both runs adhere and neither is within `force_guard` [s] of a
+#    slip event (inside the vibrations the events are shifted, and T jumps by T0 - T01 at each);
+#    relative to T0;
+#  * events: onset time, vibration end, the number of vibration intervals and of slip events.
+ZOH_TOLERANCES: dict[str, float] = {
+    "wheel_speed": 1e-3,  # [-] of peak |ω|
+    "vehicle_speed": 1e-3,  # [-] of peak |v|
+    "tangential_force": 5e-3,  # [-] of T0, outside the vibrations
+    "force_guard": 0.3,  # [s]
+    "onset": 0.003,  # [s]
+    "end": 0.05,  # [s]
+    "events": 0.1,  # [-] relative difference of the number of slip events
+}
+
+
+def compare_resimulation(run: Run, sim: Samples, input_used: str, tolerances: Mapping[str, float] | None = None
+                         ) -> list[str]:
+    """What disagrees between a run and its re-simulation, worded for a failure message ([] if nothing).
+
+    With the exact input ("commands", "scenario" on a batch bag) every field must be bit-identical unless
+    `tolerances` say otherwise; with "applied_torque" `ZOH_TOLERANCES` apply (overridable key by key).
+    """
+    problems: list[str] = []
+    fields = ("wheel_speed", "vehicle_speed", "tangential_force", "slip_velocity", "slip_state", "applied_torque")
+    recorded = {f: np.asarray(getattr(run, f), dtype=float) for f in fields}
+    resim = {f: np.asarray(getattr(sim, "slipped" if f == "slip_state" else f), dtype=float) for f in fields}
+    if input_used != "applied_torque" and not tolerances:
+        for f in fields:
+            diff = recorded[f] != resim[f]
+            if np.any(diff):
+                k = int(np.flatnonzero(diff)[0])
+                problems.append(f"{f} differs at {np.count_nonzero(diff)} of {len(run)} samples, first at "
+                                f"{run.t[k]:.3f} s: recorded {recorded[f][k]!r}, re-simulated {resim[f][k]!r} "
+                                f"(exact input {input_used!r}: bit-identical expected)")
+        return problems
+
+    tol = {**ZOH_TOLERANCES, **(tolerances or {})}
+    unknown = sorted(set(tol) - set(ZOH_TOLERANCES))
+    if unknown:
+        raise ValueError(f"unknown tolerance {unknown[0]!r} (known: {', '.join(ZOH_TOLERANCES)})")
+    for f in ("wheel_speed", "vehicle_speed"):
+        scale = max(float(np.max(np.abs(recorded[f]))), 1e-12)
+        err = np.abs(recorded[f] - resim[f])
+        k = int(np.argmax(err))
+        if err[k] > tol[f] * scale:
+            problems.append(f"{f} off by {err[k]:.4g} at {run.t[k]:.3f} s = {err[k] / scale:.2e} of its peak "
+                            f"{scale:.4g} (tolerance {tol[f]:g}): recorded {recorded[f][k]:.6g}, "
+                            f"re-simulated {resim[f][k]:.6g}")
+    p = run.params
+    slipping = (recorded["slip_state"] > 0) | (resim["slip_state"] > 0)
+    near = np.zeros(len(run), dtype=bool)
+    if np.any(slipping):
+        ts = run.t[slipping]
+        k = np.clip(np.searchsorted(ts, run.t), 1, len(ts) - 1) if len(ts) > 1 else np.zeros(len(run), int)
+        gap = np.minimum(np.abs(run.t - ts[k]), np.abs(run.t - ts[np.maximum(k - 1, 0)]))
+        near = gap <= tol["force_guard"]
+    calm = ~near
+    err = np.where(calm, np.abs(recorded["tangential_force"] - resim["tangential_force"]), 0.0)
+    if np.any(calm):
+        k = int(np.argmax(err))
+        if err[k] > tol["tangential_force"] * p.adhesion_force:
+            problems.append(f"tangential_force off by {err[k]:.1f} N = {err[k] / p.adhesion_force:.2e} T0 at "
+                            f"{run.t[k]:.3f} s, away from slip (tolerance {tol['tangential_force']:g} T0)")
+    o_rec, o_sim = slip_onset(run.t, recorded["slip_state"], recorded["applied_torque"]), \
+        slip_onset(sim.t, resim["slip_state"], resim["applied_torque"])
+    if (o_rec is None) != (o_sim is None):
+        problems.append(f"onset: recorded {o_rec.time if o_rec else 'none'}, re-simulated "
+                        f"{o_sim.time if o_sim else 'none'}")
+    elif o_rec is not None and abs(o_rec.time - o_sim.time) > tol["onset"] + _TIME_SLACK:
+        problems.append(f"onset at {o_rec.time:.3f} s recorded, {o_sim.time:.3f} s re-simulated "
+                        f"(tolerance {tol['onset']:g} s)")
+    iv_rec = _vibration_intervals(run.t, recorded["slip_state"], recorded["tangential_force"])
+    iv_sim = _vibration_intervals(sim.t, resim["slip_state"], resim["tangential_force"])
+    if len(iv_rec) != len(iv_sim):
+        problems.append(f"recorded {_intervals_text(iv_rec)}; re-simulated {_intervals_text(iv_sim)}")
+    elif iv_rec and abs(iv_rec[-1].end - iv_sim[-1].end) > tol["end"] + _TIME_SLACK:
+        problems.append(f"vibrations end at {iv_rec[-1].end:.3f} s recorded, {iv_sim[-1].end:.3f} s "
+                        f"re-simulated (tolerance {tol['end']:g} s)")
+    n_rec, n_sim = len(slip_events(recorded["slip_state"])), len(slip_events(resim["slip_state"]))
+    if abs(n_rec - n_sim) > tol["events"] * max(n_rec, n_sim):
+        problems.append(f"{n_rec} slip events recorded, {n_sim} re-simulated (tolerance {tol['events']:g} relative)")
+    return problems
+
+
+def assert_matches_resimulation(run: Run, input: str = "auto", tolerances: Mapping[str, float] | None = None
+                                ) -> str:
+    """Re-simulating the run's recorded input with its recorded parameters reproduces its recorded outputs.
+
+    Exact input (the torque_cmd messages rebuild the per-step input, or input="scenario" on a batch bag):
+    bit-identical.  Zero-order hold of applied_torque: within `ZOH_TOLERANCES` (override key by key with
+    `tolerances`).  Returns the input used.
+    """
+    torques, used = resimulation_input(run, input)
+    sim = resimulate(run, used)
+    problems = compare_resimulation(run, sim, used, tolerances)
+    if problems:
+        raise AssertionError(f"{_where(run)}: re-simulation (input {used!r}) does not reproduce the recording:\n  "
+                             + "\n  ".join(problems))
+    return used
