@@ -1,0 +1,77 @@
+"""Small glue between railgrip_core and rclpy: message classes by name, QoS profiles, signals, signals.
+
+Nothing here steps the model; the nodes call it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import signal
+import threading
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from railgrip_core.mcap_writer import qos_profile, qos_profiles_yaml
+
+# Outputs at 1 kHz: reliable so a recorder on the graph loses nothing, a queue deep enough for a slow reader.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class StartupError(Exception):
+    """A node cannot start (bad parameter, bad file): the message is the one line the user sees."""
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Type`` (or ``pkg/Type``); LookupError naming it if not installed."""
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise LookupError(f"message type {msgtype!r} is not of the form pkg/msg/Type")
+    try:
+        module = importlib.import_module(f"{parts[0]}.{parts[1]}")
+        return getattr(module, parts[2])
+    except (ImportError, AttributeError):
+        raise LookupError(f"message type {msgtype!r} is not installed (no Python module {parts[0]}.{parts[1]})") from None
+
+
+def offered_qos_yaml(qos_list) -> str:
+    """rclpy QoSProfiles (as returned in TopicEndpointInfo.qos_profile) as the bag's offered_qos_profiles."""
+    profiles = []
+    for q in qos_list:
+        profiles.append(qos_profile(
+            reliability="best_effort" if q.reliability == ReliabilityPolicy.BEST_EFFORT else "reliable",
+            durability="transient_local" if q.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+            depth=int(q.depth) if q.depth else 0,
+            history="keep_all" if q.history == HistoryPolicy.KEEP_ALL else "keep_last"))
+    return qos_profiles_yaml(profiles) if profiles else qos_profiles_yaml([qos_profile()])
+
+
+def subscription_qos(qos_list, depth: int = 1000) -> QoSProfile:
+    """A QoS that matches every given publisher: reliable only if all offer it, transient-local likewise."""
+    reliable = bool(qos_list) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in qos_list)
+    latched = bool(qos_list) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in qos_list)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def install_stop_handlers() -> threading.Event:
+    """SIGINT and SIGTERM set the returned event (rclpy is initialised without its own handlers), so a node
+    stops its loop, finishes its bag and exits 0 on Ctrl-C and on `kill`."""
+    stop = threading.Event()
+
+    def handler(signum, frame):  # noqa: ARG001
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+def finite_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+

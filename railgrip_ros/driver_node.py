@@ -1,0 +1,140 @@
+"""`railgrip drive SCENARIO`: a separate node that publishes the scenario's torque profile on `torque_cmd`.
+
+Two clocks:
+* wall (default): a timer at the publish rate; t = 0 at the first command.
+* sim (`--use-sim-time`, or `--ros-args -p use_sim_time:=true`): every new /clock time t is answered with one
+  command, so the driver is timed by the simulator and a lock-stepped sim (`railgrip run --fast`) never runs
+  ahead of it.  /clock times already answered (a sim re-sends /clock while it waits) are not answered twice.
+  `--lookahead N` keeps N periods of commands ahead of /clock, for a sim in lockstep (which queues commands,
+  one per period): N + 1 periods per DDS round trip instead of one.
+
+The command sent at t is the profile's mean over the coming publish period [t, t + P] [N·m]: the sim holds it
+over exactly that period, so each period gets the scenario's impulse and the recorded `applied_torque` (stamped
+at the end of the period) equals the profile half a period earlier on its linear pieces (lag P/2).
+The driver exits once t reaches the scenario's duration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import struct
+import sys
+import time
+
+from railgrip_core import cdr
+from railgrip_core.errors import RailgripError
+from railgrip_core.scenario import load_scenario
+from railgrip_core.topics import CLOCK_TOPIC, COMMAND_TOPIC
+
+_CLOCK = struct.Struct("<iI")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    parser = argparse.ArgumentParser(prog="railgrip drive", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scenario", help="scenario YAML file (its torque table and duration are used)")
+    parser.add_argument("--use-sim-time", action="store_true", help="answer /clock instead of a wall timer")
+    parser.add_argument("--lookahead", type=int, default=0, metavar="N",
+                        help="with --use-sim-time: keep N periods of commands ahead of /clock (only for a sim in "
+                             "lockstep, which queues them; default 0 = answer each /clock)")
+    parser.add_argument("--rate", type=float, default=None, metavar="HZ",
+                        help="command rate [Hz] (default: the scenario's publish_rate)")
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+    except (RailgripError, ValueError) as err:
+        print(f"railgrip drive: {err}", file=sys.stderr)
+        return 2
+    rate = args.rate or scenario.publish_rate
+    if not rate > 0:
+        print(f"railgrip drive: --rate must be > 0 Hz, got {rate!r}", file=sys.stderr)
+        return 2
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from .conversions import install_stop_handlers
+
+    try:
+        rclpy.init(args=["railgrip_drive", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:
+        print(f"railgrip drive: cannot start ROS: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+        return 2
+    stop = install_stop_handlers()
+    node = DriverNode(scenario, rate, args.use_sim_time, max(0, args.lookahead))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop.is_set() and not node.done and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        sent = node.sent
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f"railgrip drive: {sent} commands sent", file=sys.stderr)
+    return 0
+
+
+def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0):
+    """The driver node (built lazily so this module imports without rclpy)."""
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    from .conversions import COMMAND_QOS, STATE_QOS
+
+    class _Driver(Node):
+        def __init__(self):
+            super().__init__("railgrip_drive")
+            # The flag does not turn on rclpy's own /clock subscription: the raw one below is all that is needed.
+            self.sim_time = use_sim_time or bool(self.get_parameter("use_sim_time").value)
+            self.profile = scenario.torque
+            self.period = 1.0 / rate
+            self.end_ns = int(round(scenario.duration * 1e9))
+            self.pub = self.create_publisher(Float64, COMMAND_TOPIC, COMMAND_QOS)
+            self.sent = 0
+            self.done = False
+            self._next = 0  # index of the next period to send a command for (sim-time mode)
+            if self.sim_time:
+                self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, STATE_QOS, raw=True)
+            else:
+                self._start = None
+                self.create_timer(self.period, self._on_timer)
+            self.get_logger().info(f"driving {scenario.source} on {'/clock' if self.sim_time else 'the wall clock'}"
+                                   f" at {rate:g} Hz for {scenario.duration:g} s")
+
+        def command(self, t_ns: int) -> None:
+            t = t_ns * 1e-9
+            m = float(self.profile.integral(t + self.period) - self.profile.integral(t)) / self.period
+            self.pub.publish(cdr.encode_float64(m))
+            self.sent += 1
+            if t_ns >= self.end_ns:
+                self.done = True
+
+        def _on_clock(self, data: bytes) -> None:
+            sec, nanosec = _CLOCK.unpack_from(data, 4)
+            k = round((sec + nanosec * 1e-9) / self.period)  # the period that starts at this /clock
+            self._next = max(self._next, k)  # a late joiner starts at the present
+            while self._next <= k + lookahead and not self.done:  # periods already answered are not resent
+                self.command(int(round(self._next * self.period * 1e9)))
+                self._next += 1
+
+        def _on_timer(self) -> None:
+            now = time.monotonic_ns()
+            if self._start is None:
+                self._start = now
+            self.command(now - self._start)
+
+    return _Driver()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,224 @@
+"""Recording: a lossless queued bag writer (used by the sim node and here) and `railgrip record`.
+
+`railgrip record --out BAG [TOPIC ...] [--use-sim-time]` records topics of the graph the way `ros2 bag record`
+does: it finds them with get_topic_names_and_types (again every `--discover` seconds, so late publishers are
+picked up), subscribes raw with a QoS that matches the publishers, and stores each message's bytes in their
+exact CDR form (`railgrip_core.cdr.canonical`: rclpy pads small messages).  Without topics it records every
+topic but /rosout and /parameter_events.
+
+Log time is the receipt time: the wall clock (ns since the epoch) by default, the latest /clock with
+`--use-sim-time` (then a message that arrives before any /clock is stamped 0).  Railgrip's own node stamps
+with sim time; a bag of this command is comparable to it only with --use-sim-time.
+
+Ctrl-C and SIGTERM finish the file; a killed recorder leaves a file whose complete chunks `railgrip inspect`
+reads (the writer closes a chunk at least every 0.5 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import sys
+import threading
+import time
+from typing import Callable
+
+from railgrip_core import cdr
+from railgrip_core.errors import RailgripError
+from railgrip_core.mcap_writer import Ros2BagWriter
+from railgrip_core.recording import write_sample
+
+_FLOAT64 = "std_msgs/msg/Float64"
+_UINT8 = "std_msgs/msg/UInt8"
+EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
+
+
+class BagSink:
+    """A `Ros2BagWriter` fed through an unbounded queue by a thread of its own, so hot loops never wait on
+    compression or disk and nothing is dropped.  `close()` drains the queue and finishes the file."""
+
+    def __init__(self, writer: Ros2BagWriter, on_error: Callable[[str], None] | None = None):
+        self.writer = writer
+        self.errors = 0
+        self._on_error = on_error or (lambda text: print(text, file=sys.stderr))
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._closed = False
+        self._thread = threading.Thread(target=self._drain, name="railgrip-bag", daemon=True)
+        self._thread.start()
+
+    def message(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        self._queue.put((0, topic, log_time_ns, data))
+
+    def sample(self, time_ns: int, wheel_speed: float, vehicle_speed: float, tangential_force: float,
+               slip_velocity: float, slipped: int, applied_torque: float) -> None:
+        """One publish period in the shared layout (`railgrip_core.recording.write_sample`)."""
+        self._queue.put((1, time_ns, wheel_speed, vehicle_speed, tangential_force, slip_velocity, slipped,
+                         applied_torque))
+
+    def metadata(self, name: str, record: dict[str, str]) -> None:
+        self._queue.put((2, name, record))
+
+    def pending(self) -> int:
+        return self._queue.qsize()
+
+    def _drain(self) -> None:
+        w = self.writer
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                kind = item[0]
+                if kind == 0:
+                    w.write(item[1], item[2], item[3])
+                elif kind == 1:
+                    write_sample(w, *item[1:])
+                else:
+                    w.add_metadata(item[1], item[2])
+            except Exception as err:  # a bad message must not stop the recording of the others
+                self.errors += 1
+                if self.errors <= 5:
+                    self._on_error(f"bag {w.path}: {err}")
+
+    def close(self) -> None:
+        """Write everything queued, then finish the file (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(None)
+        self._thread.join()
+        self.writer.finish()
+
+
+def exact_bytes(msgtype: str, data: bytes) -> bytes:
+    """The message's bytes without rclpy's end padding (fast paths for the 1 kHz types)."""
+    if msgtype == _FLOAT64 and len(data) >= 12 and data[:2] == b"\x00\x01":
+        return bytes(data[:12])
+    if msgtype == _UINT8 and len(data) >= 5 and data[:2] == b"\x00\x01":
+        return bytes(data[:5])
+    return cdr.canonical(msgtype, bytes(data))
+
+
+# --- railgrip record ------------------------------------------------------------------------------------------
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="railgrip record", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("topics", nargs="*", help="topics to record (default: all but /rosout, /parameter_events)")
+    parser.add_argument("--out", "-o", required=True, help="bag file to write (.mcap; overwritten)")
+    parser.add_argument("--use-sim-time", action="store_true", help="stamp messages with the latest /clock")
+    parser.add_argument("--discover", type=float, default=0.5, metavar="S",
+                        help="look for new topics every S seconds [s] (default 0.5)")
+    parser.add_argument("--duration", type=float, default=0.0, metavar="S",
+                        help="stop after S seconds of wall time (default: until Ctrl-C)")
+    args, ros_args = _split_ros_args(parser, argv)
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from .conversions import install_stop_handlers
+
+    try:
+        rclpy.init(args=["railgrip_record", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # rclpy raises RCLError for bad --ros-args
+        print(f"railgrip record: cannot start ROS: {err}", file=sys.stderr)
+        return 2
+    stop = install_stop_handlers()
+    try:
+        writer = Ros2BagWriter(args.out)
+    except (OSError, RailgripError) as err:
+        print(f"railgrip record: cannot write {args.out}: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    sink = BagSink(writer)
+    node = RecorderNode(sink, args.topics, args.use_sim_time, args.discover)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    start = time.monotonic()
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            if args.duration > 0 and time.monotonic() - start >= args.duration:
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        sink.close()
+        rclpy.try_shutdown()
+    counts = writer.message_counts
+    print(f"railgrip record: wrote {args.out}: {sum(counts.values())} messages on {len(counts)} topics")
+    return 0
+
+
+def _split_ros_args(parser: argparse.ArgumentParser, argv):
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return parser.parse_args(argv[:i]), argv[i:]
+    return parser.parse_args(argv), []
+
+
+def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_period: float):
+    """The recording node (built lazily so this module imports without rclpy)."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from .conversions import message_class, offered_qos_yaml, subscription_qos
+
+    class _Recorder(Node):
+        def __init__(self):
+            super().__init__("railgrip_record",
+                             parameter_overrides=[Parameter("use_sim_time", value=bool(use_sim_time))])
+            self._wanted = [t if t.startswith("/") else "/" + t for t in topics]
+            self._subs: dict[str, object] = {}
+            self._skipped: set[str] = set()
+            self._discover()
+            self.create_timer(discover_period, self._discover)
+
+        def _discover(self) -> None:
+            for topic, types in self.get_topic_names_and_types():
+                if topic in self._subs or topic in self._skipped:
+                    continue
+                if self._wanted and topic not in self._wanted:
+                    continue
+                if not self._wanted and topic in EXCLUDED_BY_DEFAULT:
+                    continue
+                if len(types) != 1:
+                    self._skip(topic, f"has {len(types)} types {types}")
+                    continue
+                msgtype = types[0]
+                infos = self.get_publishers_info_by_topic(topic)
+                qos = [i.qos_profile for i in infos]
+                try:
+                    cls = message_class(msgtype)
+                    sink.writer.add_topic(topic, msgtype, offered_qos_yaml(qos))
+                except (LookupError, RailgripError) as err:
+                    self._skip(topic, str(err))
+                    continue
+                self._subs[topic] = self.create_subscription(
+                    cls, topic, self._callback(topic, msgtype), subscription_qos(qos), raw=True)
+                self.get_logger().info(f"recording {topic} ({msgtype})")
+
+        def _skip(self, topic: str, why: str) -> None:
+            self._skipped.add(topic)
+            self.get_logger().warning(f"not recording {topic}: {why}")
+
+        def _callback(self, topic: str, msgtype: str):
+            clock = self.get_clock()
+            warned = []
+
+            def receive(data: bytes) -> None:
+                stamp = clock.now().nanoseconds if use_sim_time else time.time_ns()
+                try:
+                    payload = exact_bytes(msgtype, data)
+                except RailgripError as err:
+                    payload = bytes(data)  # stored as received rather than lost
+                    if not warned:
+                        warned.append(1)
+                        self.get_logger().warning(f"{topic}: stored unnormalised bytes ({err})")
+                sink.message(topic, max(stamp, 0), payload)
+            return receive
+
+    return _Recorder()

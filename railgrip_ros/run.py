@@ -1,0 +1,167 @@
+"""`railgrip run SCENARIO --out BAG [--fast] [--plot PNG]`: a scenario through DDS, recorded, summarised.
+
+Starts the sim node and the driver as two processes that talk only over DDS (the environment's
+ROS_DOMAIN_ID).  The scenario's rates, parameters (with its overrides and --set) and initial state reach the
+sim through a temporary params file; the sim records itself to BAG (lossless), holds sim time 0 until the
+driver's first command, stops at the scenario's duration and finishes the bag.  Then the onset summary is
+printed (onset time and torque, vibration intervals, the paper's M0 and the quasi-static threshold).
+
+Real time by default (driver answering /clock, sim paced at real_time_factor 1).  `--fast`: the sim runs in
+lock-step at real_time_factor 0: it queues commands, holds the k-th over the k-th period and waits while none
+is queued, and the driver keeps `--lookahead` periods ahead of /clock, so the sim cannot run ahead; the recorded applied_torque then equals the driver's period mean, i.e. the profile P/2 = half
+a publish period earlier (checked and printed as "command lag").  In real time the same holds unless a command
+is later than one period (DDS hiccup, overrun): the check prints the worst deviation either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import yaml
+
+from railgrip_core.errors import RailgripError
+from railgrip_core.params import NODE_NAME
+from railgrip_core.scenario import Scenario, load_scenario
+
+
+def params_document(scenario: Scenario, bag: str, *, fast: bool, scenario_file: str,
+                    realtime_priority: int = 0) -> dict:
+    """The sim's params file for a scenario run."""
+    values: dict[str, object] = {k: float(v) for k, v in scenario.params.as_dict().items()}
+    init = scenario.initial_state
+    values.update({
+        "physics_rate": float(scenario.physics_rate), "publish_rate": float(scenario.publish_rate),
+        "initial_vehicle_speed": float(init.vehicle_speed), "initial_wheel_speed": float(init.wheel_speed),
+        "initial_tangential_force": float(init.tangential_force),
+        "record_path": bag, "stop_time": float(scenario.duration),
+        "real_time_factor": 0.0 if fast else 1.0, "lockstep": bool(fast), "wait_for_command": True,
+        "scenario_file": scenario_file, "realtime_priority": int(realtime_priority),
+    })
+    return {NODE_NAME: {"ros__parameters": values}}
+
+
+def _railgrip(*args: str) -> list[str]:
+    return [sys.executable, "-m", "railgrip_ros.cli", *args]
+
+
+def _stop(proc: subprocess.Popen, grace: float = 10.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="railgrip run", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scenario", help="scenario YAML file")
+    parser.add_argument("--out", required=True, help="bag the sim records to (.mcap)")
+    parser.add_argument("--fast", action="store_true", help="lock-step, as fast as possible")
+    parser.add_argument("--plot", metavar="PNG", help="also write the Figs. 6-8 style plot")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a model parameter")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="SCHED_FIFO priority for the sim's loop thread in real time (0 = off)")
+    parser.add_argument("--lookahead", type=int, default=20, metavar="N",
+                        help="--fast: periods of commands the driver keeps ahead of /clock (default 20; 0 = one "
+                             "DDS round trip per period)")
+    parser.add_argument("--log-level", default="warn", help="ROS log level of the two nodes (default warn)")
+    args = parser.parse_args(argv)
+    from railgrip_core.batch import parse_set  # the same NAME=VALUE rules as `railgrip simulate`
+
+    try:
+        scenario = load_scenario(args.scenario, parse_set(args.set))
+    except (RailgripError, ValueError) as err:
+        print(f"railgrip run: {err}", file=sys.stderr)
+        return 2
+    out = os.path.abspath(args.out)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    log = ["--ros-args", "--log-level", args.log_level]
+    with tempfile.TemporaryDirectory(prefix="railgrip_run_") as tmp:
+        params_file = Path(tmp) / "railgrip_sim.yaml"
+        params_file.write_text(yaml.safe_dump(params_document(
+            scenario, out, fast=args.fast, scenario_file=os.path.abspath(args.scenario),
+            realtime_priority=args.rt_priority), sort_keys=False))
+        mode = "lock-step, as fast as possible" if args.fast else "real time"
+        print(f"railgrip run: {scenario.duration:g} s of {args.scenario} ({mode}) -> {out}", flush=True)
+        start = time.monotonic()
+        sim = subprocess.Popen(_railgrip("sim", "--ros-args", "--params-file", str(params_file), *log[1:]))
+        ahead = ["--lookahead", str(args.lookahead)] if args.fast else []
+        driver = subprocess.Popen(_railgrip("drive", args.scenario, "--use-sim-time", *ahead, *log))
+        interrupted = False
+        try:
+            while sim.poll() is None:
+                if driver.poll() not in (None, 0):
+                    print(f"railgrip run: the driver failed (exit {driver.returncode}); stopping the sim",
+                          file=sys.stderr)
+                    break
+                time.sleep(0.1)
+        except KeyboardInterrupt:
+            interrupted = True
+        _stop(sim)
+        _stop(driver)
+        wall = time.monotonic() - start
+    if sim.returncode not in (0, None):
+        print(f"railgrip run: the sim exited with status {sim.returncode}", file=sys.stderr)
+        return 2
+    try:
+        lines = summary(scenario, out)
+    except RailgripError as err:
+        print(f"railgrip run: {err}", file=sys.stderr)
+        return 2
+    print(f"{'interrupted: ' if interrupted else ''}{wall:.1f} s wall")
+    for line in lines:
+        print(line)
+    if args.plot:
+        from .plot import plot_bag
+        try:
+            plot_bag(out, args.plot)
+        except (RailgripError, ImportError) as err:
+            print(f"railgrip run: no plot: {err}", file=sys.stderr)
+            return 2
+        print(f"plot: {args.plot}")
+    return 130 if interrupted else 0
+
+
+def summary(scenario: Scenario, bag: str) -> list[str]:
+    """The onset summary of a recorded run, and how closely the recorded torque followed the profile."""
+    from railgrip_core.bag import read_bag
+    from railgrip_core.batch import summary_lines
+
+    run = read_bag(bag)
+    t = run["slip_state"].t
+    samples = SimpleNamespace(t=t, slipped=run["slip_state"].values, applied_torque=run["applied_torque"].values,
+                              tangential_force=run["tangential_force"].values)
+    lines = [f"{len(t)} samples recorded, sim time {t[-1] if len(t) else 0.0:.3f} s; "
+             f"{len(run['torque_cmd'].t) if 'torque_cmd' in run.topics else 0} commands"]
+    lines += summary_lines(scenario, samples)
+    if len(t):
+        period = 1.0 / scenario.publish_rate
+        edges = t - period
+        expected = (scenario.torque.integral(t) - scenario.torque.integral(np.maximum(edges, 0.0))) / period
+        err = np.abs(samples.applied_torque - expected)
+        worst = int(np.argmax(err))
+        lines.append(f"command lag: applied torque = the profile's mean over the period before each sample "
+                     f"(lag {period * 500:.2f} ms); worst deviation {err[worst]:.1f} N·m at t = {t[worst]:.3f} s, "
+                     f"{int(np.count_nonzero(err > 1e-6 * max(1.0, float(np.max(np.abs(expected))))))} samples off")
+    diag = run.topics.get("/diagnostics")
+    if diag is not None and len(diag.values):
+        values = {kv["key"]: kv["value"] for kv in diag.values[-1]["status"][0]["values"]}
+        lines.append(f"loop: {values.get('overruns', '?')} overruns, period p99 {values.get('loop_period_p99_ms', '?')} ms"
+                     f" (last second)")
+    return lines
+
+
+if __name__ == "__main__":
+    sys.exit(main())

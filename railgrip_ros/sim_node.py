@@ -1,0 +1,588 @@
+"""The node `railgrip_sim`: steps the core at a fixed physics rate, publishes at a fixed rate, paced by the wall clock.
+
+Interface (names relative, see railgrip_core.topics): in `torque_cmd` (std_msgs/Float64, axle torque [N·m]);
+out `wheel_speed`, `vehicle_speed`, `tangential_force`, `slip_velocity`, `applied_torque` (Float64),
+`slip_state` (UInt8), `/clock`, `/diagnostics` (1 Hz wall).  Services `~/reset` (Trigger), `~/pause` (SetBool).
+
+Design
+* One loop thread does the work of a tick: advance the core by one publish period (physics_rate/publish_rate
+  steps of exactly dt each), publish the period's outputs, all stamped with the end of the period, and hand them
+  to the bag writer's queue.  The executor thread only takes commands, services and parameter changes, which
+  touch the simulator under a lock the loop holds across a tick: every change lands on a step boundary.
+* Pacing by an absolute schedule: tick j after the anchor (start, resume, or a change of real_time_factor) is
+  due at anchor_wall + j * period / real_time_factor, so lateness never accumulates; a late tick runs at once
+  (ticks are never skipped, sim time stays an exact count of dt), and one that starts more than one period
+  after its deadline counts as an overrun.  real_time_factor 0 runs as fast as possible.
+* `lockstep` (with real_time_factor 0, what `railgrip run --fast` uses): commands are a queue, the k-th one
+  received is held over the k-th publish period, and the loop waits while the queue is empty.  A driver that
+  answers each /clock t with the command for the period starting at t (pure lock-step, one DDS round trip per
+  period) or keeps N periods ahead (`railgrip drive --lookahead N`, fewer round trips) can never be overtaken.  `wait_for_command` holds only the start
+  (sim time 0) until the first command; while waiting, /clock is re-sent every 0.1 s for late joiners.
+* Command timeout runs on sim time (wall time and sim time agree at real_time_factor 1; at 0 or in lockstep
+  only sim time is meaningful, and a paused sim must not time out): after `command_timeout` of sim time with
+  no valid command the applied torque ramps to zero at `timeout_ramp_rate`; one warning per episode.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import threading
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, UInt8
+from std_srvs.srv import SetBool, Trigger
+
+from railgrip_core import __version__, cdr
+from railgrip_core.errors import ParameterError, RailgripError
+from railgrip_core.mcap_writer import Ros2BagWriter
+from railgrip_core.params import FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, REQUIRED_FIELDS, UNITS, params_from_mapping
+from railgrip_core.recording import PROVENANCE, open_topics, provenance
+from railgrip_core.solver import Simulator, State, check_state, steps_per_sample
+from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, STATE_TOPICS)
+
+from .conversions import COMMAND_QOS, STATE_QOS, StartupError
+from .recorder import BagSink
+
+_BIG = 1.0e12
+# Node settings: name -> (default, unit, meaning, read_only, (min, max) or None).
+SETTINGS: dict[str, tuple[object, str, str, bool, tuple[float, float] | None]] = {
+    "physics_rate": (10000.0, "Hz", "physics steps per second of sim time", True, (1.0, 1.0e7)),
+    "publish_rate": (1000.0, "Hz", "output samples per second of sim time (must divide physics_rate)", True,
+                     (1.0, 1.0e6)),
+    "real_time_factor": (1.0, "-", "sim seconds per wall second; 0 = as fast as possible", False, (0.0, 1.0e4)),
+    "max_torque": (60000.0, "N·m", "commands beyond +-max_torque are clamped", False, (0.0, _BIG)),
+    "command_timeout": (0.5, "s", "sim time without a valid torque_cmd before the torque ramps to zero; 0 = never",
+                        False, (0.0, 1.0e6)),
+    "timeout_ramp_rate": (50000.0, "N·m/s", "rate at which the applied torque falls to zero after a timeout",
+                          False, (1.0e-9, _BIG)),
+    "record_path": ("", "-", "bag file (.mcap) the node records itself to; '' = no recording", True, None),
+    "initial_vehicle_speed": (0.0, "m/s", "vehicle speed v at sim time 0 and after ~/reset", True, (0.0, 1.0e3)),
+    "initial_wheel_speed": (0.0, "rad/s", "wheel speed omega at sim time 0 and after ~/reset", True, (0.0, 1.0e4)),
+    "initial_tangential_force": (0.0, "N", "tangential force T at sim time 0 and after ~/reset", True,
+                                 (-_BIG, _BIG)),
+    "adhesion_preset": ("", "-", "fills adhesion_force/sliding_force/friction_decay_velocity not given: "
+                        "paper, dry, wet", True, None),
+    "stop_time": (0.0, "s", "stop (and finish the bag) at this sim time; 0 = run until stopped", True, (0.0, 1.0e9)),
+    "lockstep": (False, "-", "wait for one torque_cmd per published /clock (use with real_time_factor 0)", True,
+                 None),
+    "wait_for_command": (False, "-", "hold sim time 0 until the first torque_cmd arrives", True, None),
+    "scenario_file": ("", "-", "scenario this run follows, stored in the bag's provenance only", True, None),
+    "realtime_priority": (0, "-", "SCHED_FIFO priority of the loop thread (1-99; needs CAP_SYS_NICE); 0 = normal "
+                          "scheduling.  Cuts wake-up jitter on a loaded machine (bench/RESULTS_node.md)", True, (0, 99)),
+}
+RUNTIME_SETTINGS = frozenset(name for name, spec in SETTINGS.items() if not spec[3])
+# Fraction of a model value a FloatingPointRange allows: wide bounds that only catch nonsense (the core checks
+# the physics, e.g. sliding_force <= adhesion_force).
+_MODEL_RANGE = {"wheel_radius": (0.0, 10.0), "gear_ratio": (0.0, 1000.0), "friction_decay_velocity": (0.0, 1.0e4),
+                "creep_alpha": (0.0, 1.0), "creep_beta": (0.0, 1.0)}
+DIAGNOSTICS_PERIOD = 1.0  # [s] of wall time
+_RESEND_CLOCK = 0.1  # [s] wall, while waiting for a command
+
+
+def _descriptor(name: str, unit: str, meaning: str, read_only: bool, bounds, *, dynamic: bool = False,
+                constraints: str = "") -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, description=f"{meaning} [{unit}]", read_only=read_only,
+                            dynamic_typing=dynamic, additional_constraints=constraints)
+    if bounds is not None and isinstance(bounds[0], int):
+        d.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
+    elif bounds is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
+    return d
+
+
+class SimNode(Node):
+    """Declares parameters, wires topics and services, and owns the loop thread (started by `start`)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self._declare_settings()
+        params = self._declare_model()
+        s = self.settings
+        try:
+            self._per = steps_per_sample(s["physics_rate"], s["publish_rate"])
+            state = check_state(State(s["initial_vehicle_speed"], s["initial_wheel_speed"],
+                                      s["initial_tangential_force"]), params)
+        except ValueError as err:
+            raise StartupError(str(err)) from None
+        self._initial = state
+        self.sim = Simulator(params, s["physics_rate"], state)
+        self._period_ns = self._per * self.sim.dt_ns
+        self._accepted = params  # newest accepted model parameters (what a further change builds on)
+
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self._stop = threading.Event()
+        self.finished = threading.Event()
+        self._cmd = 0.0  # held command [N·m], already clamped
+        self._applied = 0.0  # torque of the last physics step [N·m]
+        self._cmd_time_ns: int | None = None  # sim time of the last valid command
+        self._cmd_seq = 0  # commands received (valid or not)
+        self._lockstep = bool(self.settings["lockstep"])
+        self._queue: deque = deque()  # lockstep: commands not yet applied, one per period (None = rejected)
+        self._timed_out = False
+        self._paused = False
+        self._rebase = True
+        self._stats = _LoopStats()
+
+        self._pubs = {topic: self.create_publisher(Float64 if msgtype.endswith("Float64") else UInt8, topic, STATE_QOS)
+                      for topic, (msgtype, _) in STATE_TOPICS.items()}
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, STATE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.create_subscription(Float64, COMMAND_TOPIC, self._on_command, COMMAND_QOS, raw=True)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.sink: BagSink | None = None
+        if s["record_path"]:
+            self.sink = self._open_bag(s["record_path"], params)
+        self._thread = threading.Thread(target=self._loop, name="railgrip-loop", daemon=True)
+
+    # --- parameters ---------------------------------------------------------------------------------------
+
+    def _declare_settings(self) -> None:
+        self.settings: dict[str, object] = {}
+        for name, (default, unit, meaning, read_only, bounds) in SETTINGS.items():
+            try:
+                value = self.declare_parameter(name, default, _descriptor(name, unit, meaning, read_only, bounds)).value
+            except Exception as err:  # wrong type or out of range in the params file
+                raise StartupError(f"parameter `{name}` [{unit}]: {_why(err, default)}") from None
+            self.settings[name] = value
+
+    def _declare_model(self):
+        values: dict[str, object] = {}
+        for name in FIELD_NAMES:
+            unit, meaning = UNITS[name]
+            d = _descriptor(name, unit, meaning, name not in MUTABLE_FIELDS, _MODEL_RANGE.get(name, (0.0, _BIG)),
+                            dynamic=True, constraints="a number; validated by railgrip_core.params")
+            try:
+                p = self.declare_parameter(name, None, d)
+            except Exception as err:
+                raise StartupError(f"parameter `{name}` [{unit}]: {_why(err, 0.0)}") from None
+            if p.type_ == Parameter.Type.NOT_SET:
+                continue
+            if p.type_ not in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER):
+                raise StartupError(f"parameter `{name}` [{unit}] must be a number, got {p.type_.name.lower()} {p.value!r}")
+            values[name] = float(p.value)
+        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(FIELD_NAMES) - set(SETTINGS)
+                         - {"use_sim_time"})
+        unknown = [u for u in unknown if not u.startswith("qos_overrides.")]
+        if unknown:
+            raise StartupError(f"parameter `{unknown[0]}` is not a {NODE_NAME} parameter (a typo?); known: "
+                               f"{', '.join(FIELD_NAMES + tuple(SETTINGS))}")
+        if self.settings["adhesion_preset"]:
+            values["adhesion_preset"] = self.settings["adhesion_preset"]
+        try:
+            return params_from_mapping(values, None)
+        except ParameterError as err:
+            if err.reason == "is missing":
+                unit, meaning = UNITS.get(err.field, ("?", err.field))
+                raise StartupError(
+                    f"parameter `{err.field}` ({meaning} [{unit}]) is not set: physical constants have no "
+                    f"defaults; give a params file (--params-file config/emu_bo2222bo.yaml) or -p {err.field}:=...") from None
+            raise StartupError(str(err)) from None
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        model: dict[str, float] = {}
+        settings: dict[str, float] = {}
+        for p in parameters:
+            if p.name in FIELD_NAMES:
+                if p.type_ not in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER):
+                    self.describe_parameter(p.name).type = ParameterType.PARAMETER_DOUBLE  # undo rclpy's retyping
+                    unit = UNITS[p.name][0]
+                    return _reject(f"parameter `{p.name}` must be a number [{unit}], got "
+                                   f"{p.type_.name.lower()} {p.value!r}")
+                model[p.name] = float(p.value)
+            elif p.name in RUNTIME_SETTINGS:
+                if not (isinstance(p.value, float) and math.isfinite(p.value)):
+                    return _reject(f"parameter `{p.name}` must be a finite number, got {p.value!r}")
+                settings[p.name] = p.value
+        new = self._accepted
+        if model:
+            try:
+                new = self._accepted.replace(**model)
+            except ParameterError as err:
+                return _reject(str(err))
+        with self._lock:  # between two ticks: a step boundary
+            if model:
+                self._accepted = new
+                self.sim.set_params(new)
+                if self.sink is not None:
+                    self.sink.metadata(f"{PROVENANCE}.set_parameters@{self.sim.time_ns}",
+                                       {k: repr(v) for k, v in model.items()})
+            if "real_time_factor" in settings:
+                self._rebase = True
+            self.settings.update(settings)
+        if model:
+            self.get_logger().info(f"model parameters changed at t = {self.sim.time_ns * 1e-9:.4f} s: {model}")
+        return SetParametersResult(successful=True)
+
+    # --- inputs -------------------------------------------------------------------------------------------
+
+    def _on_command(self, data: bytes) -> None:
+        try:
+            value = cdr.decode_float64(data)
+        except RailgripError as err:
+            self.get_logger().warning(f"torque_cmd: undecodable message ignored ({err})", throttle_duration_sec=1.0)
+            return
+        limit = self.settings["max_torque"]
+        with self._cond:
+            t_ns = self.sim.time_ns
+            if self.sink is not None:
+                self.sink.message(COMMAND_TOPIC, t_ns, cdr.encode_float64(value))
+            self._cmd_seq += 1
+            valid = math.isfinite(value)
+            clamped = min(max(value, -limit), limit) if valid else value
+            if self._lockstep:
+                self._queue.append(clamped if valid else None)  # one command per period, in order
+            elif valid:
+                self._hold(clamped, t_ns)
+            self._cond.notify_all()
+        if not valid:
+            self.get_logger().warning(f"torque_cmd {value!r} rejected (not finite); holding {self._cmd!r} N·m",
+                                      throttle_duration_sec=1.0)
+        elif clamped != value:
+            self.get_logger().warning(f"torque_cmd {value!r} N·m clamped to {clamped!r} (max_torque)",
+                                      throttle_duration_sec=1.0)
+
+    def _hold(self, value: float, t_ns: int) -> None:
+        self._cmd = value
+        self._cmd_time_ns = t_ns
+        self._timed_out = False
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            keep = self.sim.step_count  # sim time never runs backwards: /clock users and the bag stay ordered
+            self.sim.reset(self._initial)
+            self.sim.step_count = keep
+            self._cmd = self._applied = 0.0
+            self._cmd_time_ns = None
+            self._timed_out = False
+        response.success = True
+        response.message = f"state reset to the initial state at t = {keep * self.sim.dt:.4f} s; torque held 0"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request, response):
+        with self._cond:
+            self._paused = bool(request.data)
+            self._rebase = True
+            self._cond.notify_all()
+        response.success = True
+        response.message = f"{'paused' if request.data else 'running'} at t = {self.sim.time_ns * 1e-9:.4f} s"
+        return response
+
+    # --- the loop -----------------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the loop at the next tick boundary, then finish the bag (idempotent)."""
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        if self._thread.is_alive():
+            self._thread.join()
+        if self.sink is not None:
+            self.sink.close()
+
+    def _loop(self) -> None:
+        prio = int(self.settings["realtime_priority"])
+        if prio > 0 and float(self.settings["real_time_factor"]) > 0.0:  # never for a flat-out loop
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # this thread only (Linux)
+            except (OSError, AttributeError) as err:
+                self.get_logger().warning(f"realtime_priority {prio}: not permitted ({err}); normal scheduling")
+        try:
+            self._run()
+        except Exception as err:  # report, finish what was recorded, let main exit non-zero
+            self.get_logger().error(f"loop stopped: {type(err).__name__}: {err}")
+            self.loop_error = err
+        finally:
+            self.finished.set()
+
+    def _run(self) -> None:
+        s = self.settings
+        stop_ns = int(round(float(s["stop_time"]) * 1e9))
+        lockstep = bool(s["lockstep"])
+        waiting_start = bool(s["wait_for_command"])
+        period = self._period_ns
+        pubs = [(self._pubs[topic], field) for topic, (_, field) in STATE_TOPICS.items()]
+        uint8_field = next(f for _, (t, f) in STATE_TOPICS.items() if t.endswith("UInt8"))
+        next_diag = time.monotonic()
+        anchor_wall = anchor_tick = tick = 0
+        rtf = 0.0
+        self._publish_clock(self.sim.time_ns)
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_diag:
+                self._publish_diagnostics(self._phase(waiting_start))
+                next_diag = now + DIAGNOSTICS_PERIOD
+            with self._cond:
+                blocked = not self._ready(waiting_start)
+                if blocked:  # wait for a command, a resume or a stop
+                    self._cond.wait(_RESEND_CLOCK)
+                    self._rebase = True
+                    resend = not self._paused and not self._ready(waiting_start)
+            if blocked:
+                if resend and not self._stop.is_set():
+                    self._publish_clock(self.sim.time_ns)  # for a driver that joined late
+                continue
+            if self._rebase:
+                self._rebase = False
+                rtf = float(s["real_time_factor"])
+                anchor_wall, anchor_tick = time.monotonic_ns(), tick
+                self._stats.rebase()
+            if rtf > 0.0:
+                deadline = anchor_wall + (tick + 1 - anchor_tick) * period / rtf
+                delay = deadline - time.monotonic_ns()
+                if delay > 0 and self._stop.wait(delay * 1e-9):
+                    break
+                late = time.monotonic_ns() - deadline
+                self._stats.lateness(late, late > period / rtf)
+            with self._lock:
+                if lockstep:
+                    value = self._queue.popleft()
+                    if value is not None:
+                        self._hold(value, self.sim.time_ns)
+                torques = self._torques(self._per)
+                out = self.sim.advance(torques, self._per)
+            waiting_start = False
+            tick += 1
+            t_ns = int(out.time_ns[0])
+            values = {f: float(getattr(out, f)[0]) for f in ("wheel_speed", "vehicle_speed", "tangential_force",
+                                                            "slip_velocity", "applied_torque")}
+            slipped = int(out.slipped[0])
+            for pub, field in pubs:
+                pub.publish(cdr.encode_uint8(slipped) if field == uint8_field else cdr.encode_float64(values[field]))
+            self._publish_clock(t_ns)
+            self._stats.tick(time.monotonic_ns(), slipped)
+            if self.sink is not None:
+                self.sink.sample(t_ns, values["wheel_speed"], values["vehicle_speed"], values["tangential_force"],
+                                 values["slip_velocity"], slipped, values["applied_torque"])
+            if stop_ns and t_ns >= stop_ns:
+                self.get_logger().info(f"stop_time {stop_ns * 1e-9:g} s reached")
+                break
+        self._publish_diagnostics("stopped")
+
+    def _ready(self, waiting_start: bool) -> bool:
+        """Whether the next tick may run (called under the lock)."""
+        if self._paused:
+            return False
+        if self._lockstep:
+            return bool(self._queue)
+        return not waiting_start or self._cmd_seq > 0
+
+    def _torques(self, n: int) -> list[float]:
+        """Torque of each of the next n physics steps: the held command, or its ramp to zero after a timeout."""
+        timeout_ns = int(round(float(self.settings["command_timeout"]) * 1e9))
+        limit = float(self.settings["max_torque"])  # it may have been lowered since the command came
+        cmd = min(max(self._cmd, -limit), limit)
+        if self._cmd_time_ns is None or timeout_ns <= 0:
+            self._applied = cmd
+            return [cmd] * n
+        first, dt_ns = self.sim.time_ns, self.sim.dt_ns
+        if first + n * dt_ns - self._cmd_time_ns < timeout_ns:
+            self._applied = cmd
+            return [cmd] * n
+        drop = float(self.settings["timeout_ramp_rate"]) * self.sim.dt
+        out = []
+        m = self._applied
+        for i in range(n):
+            if first + i * dt_ns - self._cmd_time_ns >= timeout_ns:
+                if not self._timed_out:
+                    self._timed_out = True
+                    self.get_logger().warning(
+                        f"no torque_cmd for {timeout_ns * 1e-9:g} s of sim time (t = {(first + i * dt_ns) * 1e-9:.4f} s):"
+                        f" ramping the applied torque from {m:.1f} N·m to zero")
+                m = math.copysign(max(abs(m) - drop, 0.0), m)
+            else:
+                m = cmd
+            out.append(m)
+        self._applied = m
+        return out
+
+    def _publish_clock(self, t_ns: int) -> None:
+        self._clock_pub.publish(cdr.encode_clock(t_ns))  # recorded with the sample (recording.write_sample)
+
+    def _phase(self, waiting: bool) -> str:
+        if self._paused:
+            return "paused"
+        if waiting and self._cmd_seq == 0:
+            return "waiting_for_command"
+        return "lockstep" if self.settings["lockstep"] else "running"
+
+    def _publish_diagnostics(self, phase: str) -> None:
+        st = self._stats.report(self._period_ns)
+        t_ns = self.sim.time_ns
+        warn = st["overruns_window"] > 0
+        values = {
+            "phase": phase,
+            "real_time_factor_target": f"{float(self.settings['real_time_factor']):g}",
+            "real_time_factor": f"{st['rtf']:.4f}",
+            "overruns": str(st["overruns"]),
+            "loop_period_p50_ms": f"{st['p50'] * 1e-6:.4f}",
+            "loop_period_p99_ms": f"{st['p99'] * 1e-6:.4f}",
+            "loop_period_max_ms": f"{st['max'] * 1e-6:.4f}",
+            "sim_time_s": f"{t_ns * 1e-9:.6f}",
+            "contact": "slip" if st["slip_ticks"] else "adhesion",
+            "applied_torque_Nm": f"{self._applied:.3f}",
+            "command_timed_out": str(self._timed_out).lower(),
+        }
+        message = (f"{st['overruns_window']} overruns in the last second" if warn else phase)
+        data = cdr.encode_diagnostics(t_ns, f"{NODE_NAME}: loop", 1 if warn else 0, message, "railgrip", values)
+        self._diag_pub.publish(data)
+        if self.sink is not None:
+            self.sink.message(DIAGNOSTICS_TOPIC, t_ns, data)
+
+    # --- recording ------------------------------------------------------------------------------------------
+
+    def _open_bag(self, path: str, params) -> BagSink:
+        try:
+            parent = os.path.dirname(os.path.abspath(path))
+            os.makedirs(parent, exist_ok=True)
+            writer = Ros2BagWriter(path)
+            open_topics(writer, with_diagnostics=True)
+        except (OSError, RailgripError) as err:
+            raise StartupError(f"record_path {path!r}: cannot write ({err})") from None
+        s = self.settings
+        scenario = None
+        if s["scenario_file"]:
+            try:
+                import yaml
+                with open(s["scenario_file"]) as f:
+                    scenario = yaml.safe_load(f)
+            except (OSError, ValueError) as err:
+                scenario = {"unreadable": str(err)}
+        extra = {"scenario_file": s["scenario_file"], "initial_state": self._initial._asdict(),
+                 "settings": {k: v for k, v in s.items() if k not in ("scenario_file",)},
+                 "node": self.get_fully_qualified_name()}
+        writer.add_metadata(PROVENANCE, provenance(params, physics_rate=s["physics_rate"],
+                                                   publish_rate=s["publish_rate"], source=f"{NODE_NAME} node",
+                                                   scenario=scenario, extra=extra))
+        sink = BagSink(writer, on_error=lambda text: self.get_logger().error(text))
+        self.get_logger().info(f"recording to {path}")
+        return sink
+
+
+class _LoopStats:
+    """Tick intervals, lateness and overruns: totals, and a window for the 1 Hz diagnostics."""
+
+    def __init__(self):
+        self.overruns = 0
+        self.intervals: deque[int] = deque(maxlen=200_000)  # whole-run record for the benchmark [ns]
+        self._window: list[int] = []
+        self._window_overruns = 0
+        self._window_slips = 0
+        self._last = 0
+        self._win_start_wall = time.monotonic_ns()
+        self._win_ticks = 0
+        self.max_late = 0
+
+    def rebase(self) -> None:
+        self._last = 0
+
+    def lateness(self, late_ns: float, overrun: bool) -> None:
+        self.max_late = max(self.max_late, int(late_ns))
+        if overrun:
+            self.overruns += 1
+            self._window_overruns += 1
+
+    def tick(self, now_ns: int, slipped: int) -> None:
+        if self._last:
+            d = now_ns - self._last
+            self.intervals.append(d)
+            self._window.append(d)
+        self._last = now_ns
+        self._win_ticks += 1
+        self._window_slips += slipped
+
+    def report(self, period_ns: int) -> dict:
+        now = time.monotonic_ns()
+        w = np.asarray(self._window, dtype=np.int64)
+        out = {
+            "overruns": self.overruns, "overruns_window": self._window_overruns, "slip_ticks": self._window_slips,
+            "p50": float(np.percentile(w, 50)) if w.size else 0.0,
+            "p99": float(np.percentile(w, 99)) if w.size else 0.0,
+            "max": float(w.max()) if w.size else 0.0,
+            "ticks": self._win_ticks, "wall_ns": now - self._win_start_wall,
+        }
+        out["rtf"] = self._win_ticks * period_ns / out["wall_ns"] if out["wall_ns"] > 0 else 0.0
+        self._window, self._window_overruns, self._window_slips = [], 0, 0
+        self._win_start_wall, self._win_ticks = now, 0
+        return out
+
+
+def _why(err: Exception, default) -> str:
+    text = str(err)
+    if "type" in type(err).__name__.lower() or "Wrong parameter type" in text:
+        kind = type(default).__name__.replace("float", "double").replace("str", "string")
+        hint = " (write floats with a decimal point, e.g. 1000.0)" if isinstance(default, float) else ""
+        return f"must be a {kind}{hint}: {text}"
+    return text
+
+
+def _reject(reason: str) -> SetParametersResult:
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node until Ctrl-C, SIGTERM or stop_time; 2 on a start-up error (one line on stderr)."""
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from .conversions import install_stop_handlers
+
+    # A waking loop thread waits for the GIL at most this long while another thread runs Python (default 5 ms).
+    sys.setswitchinterval(0.0005)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # RCLError: a params file rcl cannot parse, bad --ros-args
+        print(f"railgrip sim: cannot start ROS: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+        return 2
+    stop = install_stop_handlers()
+    node = None
+    try:
+        try:
+            node = SimNode()
+        except StartupError as err:
+            print(f"railgrip sim: {err}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.start()
+        node.get_logger().info(
+            f"railgrip {__version__}: physics {node.settings['physics_rate']:g} Hz, publish "
+            f"{node.settings['publish_rate']:g} Hz, real_time_factor {node.settings['real_time_factor']:g}"
+            f"{', lockstep' if node.settings['lockstep'] else ''}")
+        try:
+            while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        node.stop()
+        if node.sink is not None:
+            counts = node.sink.writer.message_counts
+            node.get_logger().info(f"bag {node.sink.writer.path} finished: {sum(counts.values())} messages")
+        return 1 if getattr(node, "loop_error", None) else 0
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
