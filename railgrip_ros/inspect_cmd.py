@@ -1,0 +1,150 @@
+"""`railgrip inspect BAG [--json] [--plot PNG]`: what a bag holds and what happened in it.
+
+Topics with types and counts, duration, the onset of frictional slip (time, applied torque, force), the
+vibration intervals with their dominant frequency, the adhesion thresholds (the paper's M0 and the
+quasi-static one, from the recorded parameters) and the `railgrip` provenance record.  A bag cut by a killed
+recorder is read up to its last complete chunk and said so.  Needs no ROS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+
+from railgrip_core.analysis import (paper_threshold_axle, paper_threshold_motor, quasi_static_threshold,
+                                    slip_onset, vibration_intervals)
+from railgrip_core.bag import BagRecoveryWarning, bag_topics, read_bag
+from railgrip_core.errors import BagError, RailgripError
+from railgrip_core.recording import PROVENANCE, params_from_provenance
+
+
+def find_topic(run, name: str):
+    """The series of railgrip topic `name` in a bag: as the node writes it (`wheel_speed`), absolute as
+    `railgrip record` writes it (`/wheel_speed`), or namespaced (`/ws1/wheel_speed`); None if absent."""
+    for key in (name, "/" + name):
+        if key in run.topics:
+            return run.topics[key]
+    for key, series in sorted(run.topics.items()):
+        if key.rsplit("/", 1)[-1] == name:
+            return series
+    return None
+
+
+def report(path: str) -> dict:
+    """Everything `inspect` prints, as plain data."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BagRecoveryWarning)
+        topics = bag_topics(path)
+        run = read_bag(path, require_railgrip=False)
+    notes = sorted({str(w.message) for w in caught})
+    starts = [int(s.log_time_ns[0]) for s in run.topics.values() if len(s.log_time_ns)]
+    ends = [int(s.log_time_ns[-1]) for s in run.topics.values() if len(s.log_time_ns)]
+    out: dict = {
+        "path": run.path, "recovered": run.recovered, "notes": notes,
+        "topics": {t: {"type": ty, "count": n} for t, (ty, n) in sorted(topics.items())},
+        "messages": sum(n for _, n in topics.values()),
+        "start_s": min(starts) * 1e-9 if starts else None,
+        "duration_s": (max(ends) - min(starts)) * 1e-9 if starts else 0.0,
+    }
+    record = run.metadata.get(PROVENANCE)
+    params = None
+    if record:
+        prov = {}
+        for key, value in record.items():
+            try:
+                prov[key] = json.loads(value)
+            except ValueError:
+                prov[key] = value
+        out["provenance"] = prov
+        try:
+            params = params_from_provenance(record)
+        except (RailgripError, ValueError, KeyError, TypeError):
+            params = None
+    changes = {k: v for k, v in run.metadata.items() if k.startswith(PROVENANCE + ".")}
+    if changes:
+        out["parameter_changes"] = changes
+    if params is not None:
+        out["thresholds"] = {"paper_M0_motor_Nm": paper_threshold_motor(params),
+                             "paper_M0_axle_Nm": paper_threshold_axle(params),
+                             "quasi_static_axle_Nm": quasi_static_threshold(params)}
+    needed = ("slip_state", "applied_torque", "tangential_force")
+    series = [find_topic(run, k) for k in needed]
+    if all(x is not None for x in series) and len(series[0].t):
+        slip, torque, force = series
+        n = min(len(slip.t), len(torque.t), len(force.t))  # a cut bag may end mid-period
+        t = slip.t[:n]
+        onset = slip_onset(t, slip.values[:n], torque.values[:n], force.values[:n])
+        out["onset"] = None if onset is None else {"time_s": onset.time, "torque_Nm": onset.torque,
+                                                    "force_N": onset.force}
+        out["vibration_intervals"] = [
+            {"start_s": iv.start, "end_s": iv.end, "events": iv.events, "events_per_second": iv.events_per_second,
+             "force_min_N": iv.force_min, "force_max_N": iv.force_max, "dominant_frequency_Hz": iv.dominant_frequency}
+            for iv in vibration_intervals(t, slip.values[:n], force.values[:n])]
+    return out
+
+
+def text(rep: dict) -> list[str]:
+    lines = [f"bag: {rep['path']}" + ("  (recovered from a cut file)" if rep["recovered"] else "")]
+    lines += [f"note: {n}" for n in rep["notes"]]
+    lines.append(f"duration: {rep['duration_s']:.3f} s from {rep['start_s'] or 0.0:.3f} s, {rep['messages']} messages")
+    width = max((len(t) for t in rep["topics"]), default=5)
+    for topic, info in rep["topics"].items():
+        lines.append(f"  {topic:<{width}}  {info['count']:>8}  {info['type']}")
+    if "thresholds" in rep:
+        th = rep["thresholds"]
+        lines.append(f"thresholds: paper M0 = {th['paper_M0_motor_Nm']:.0f} N·m at the motor "
+                     f"({th['paper_M0_axle_Nm']:.0f} N·m at the axle); quasi-static = {th['quasi_static_axle_Nm']:.0f}"
+                     " N·m at the axle")
+    if "onset" in rep:
+        o = rep["onset"]
+        lines.append("onset: none, the contact adhered throughout" if o is None else
+                     f"onset of friction slip: t = {o['time_s']:.3f} s at M = {o['torque_Nm']:.0f} N·m "
+                     f"(T = {o['force_N']:.0f} N)")
+        for iv in rep["vibration_intervals"]:
+            lines.append(f"vibrations {iv['start_s']:.3f} s - {iv['end_s']:.3f} s: {iv['events']} slip events "
+                         f"({iv['events_per_second']:.0f}/s), T in [{iv['force_min_N']:.0f}, {iv['force_max_N']:.0f}] N, "
+                         f"dominant frequency {iv['dominant_frequency_Hz']:.0f} Hz")
+    prov = rep.get("provenance")
+    if prov:
+        lines.append(f"provenance: {prov.get('source', '?')}, railgrip {prov.get('railgrip_version', '?')}, "
+                     f"physics {prov.get('physics_rate', '?')} Hz, publish {prov.get('publish_rate', '?')} Hz")
+        if prov.get("scenario_file"):
+            lines.append(f"  scenario: {prov['scenario_file']}")
+        if isinstance(prov.get("params"), dict):
+            lines.append("  params: " + ", ".join(f"{k}={v:g}" for k, v in prov["params"].items()))
+    for name, change in rep.get("parameter_changes", {}).items():
+        lines.append(f"parameter change {name.split('@')[-1]} ns: {change}")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="railgrip inspect", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("bag", help="bag file (.mcap) or a rosbag2 directory holding one")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="PNG", help="write the Figs. 6-8 style plot")
+    args = parser.parse_args(argv)
+    try:
+        rep = report(args.bag)
+        if args.plot:
+            from .plot import plot_bag
+            plot_bag(args.bag, args.plot)
+    except (BagError, RailgripError) as err:
+        print(f"railgrip inspect: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:
+        print(f"railgrip inspect: --plot needs matplotlib ({err})", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(rep, indent=2, default=str, allow_nan=True))
+    else:
+        print("\n".join(text(rep)))
+        if args.plot:
+            print(f"plot: {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
