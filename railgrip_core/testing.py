@@ -15,10 +15,10 @@ Times are sim time [s]: a bag's log time is the sim time at the end of each publ
 words the failures so that they say what was found instead.
 
 Re-simulation (`resimulate`, `assert_matches_resimulation`) runs the core again from the bag's provenance
-(parameters, rates, initial state) with the bag's own record of the input:
+(parameters and their recorded changes, rates, initial state) with the bag's own record of the input:
 
 * ``input="commands"``: the `torque_cmd` messages at their arrival sim time, each applied from the first physics
-  step that starts at or after it (the node's rule), through the node's torque limit.  This rebuilds the exact
+  step that starts at or after it (the node's rule), through the node's torque limit and command timeout.  This rebuilds the exact
   per-step input, so the outputs must agree bit for bit; it is used only when the rebuilt input reproduces
   the recorded `applied_torque` at every period end exactly.
 * ``input="applied_torque"``: the recorded `applied_torque` held over each publish period (zero-order hold).
@@ -54,7 +54,7 @@ from .topics import CLOCK_TOPIC, COMMAND_TOPIC, STATE_TOPICS
 __all__ = [
     "Run", "Series", "RunWarning", "load_run", "onset", "onset_time", "onset_torque", "vibration_intervals",
     "vibrations_end", "dominant_frequency", "assert_vibration_onset", "assert_no_slip", "assert_vibrations_end",
-    "resimulate", "resimulation_input", "compare_resimulation", "assert_matches_resimulation", "ZOH_TOLERANCES",
+    "resimulate", "resimulation_input", "parameter_changes", "compare_resimulation", "assert_matches_resimulation", "ZOH_TOLERANCES",
     "BagError", "BagRecoveryWarning",
 ]
 
@@ -457,33 +457,76 @@ def _setup(run: Run) -> tuple[ModelParams, float, int, int, State]:
     return p, physics, per, period_ns, state
 
 
-def _max_torque(run: Run) -> float | None:
-    """The node's torque limit [N·m], if the provenance records one (`max_torque`, top level or node settings)."""
-    for holder in (run.provenance, run.provenance.get("node_settings"), run.provenance.get("settings")):
-        if isinstance(holder, Mapping) and holder.get("max_torque") not in (None, ""):
-            value = _float_or_none(holder.get("max_torque"))
-            if value is not None and value > 0.0:
-                return value
-    return None
+def _node_settings(run: Run) -> dict[str, float]:
+    """The node's input settings the provenance records (`settings`: max_torque [N·m], command_timeout [s],
+    timeout_ramp_rate [N·m/s]); {} for a batch bag."""
+    holder = run.provenance.get("settings")
+    out = {}
+    if isinstance(holder, Mapping):
+        for key in ("max_torque", "command_timeout", "timeout_ramp_rate"):
+            value = _float_or_none(holder.get(key))
+            if value is not None and math.isfinite(value):
+                out[key] = value
+    return out
 
 
 def _command_inputs(run: Run, n_steps: int, dt_ns: int) -> list[np.ndarray]:
-    """Per-step torques rebuilt from the commands, under each plausible arrival rule: a command that arrived
-    at sim time a applies from the first step starting at or after a (the node's rule), or one step later."""
+    """Per-step torques rebuilt from the commands the node recorded, as railgrip_ros.sim_node applies them:
+    a command recorded at sim time a (always a period boundary: commands are taken between ticks) holds from
+    the first step starting at or after a; non-finite ones are ignored; the value is clamped to +-max_torque;
+    `command_timeout` [s] after the last valid command the torque ramps to zero at `timeout_ramp_rate`
+    [N·m/s], step by step as the node computes it.  In lockstep the k-th command holds over the k-th period
+    whenever it arrived.  A second candidate applies each command one step later
+    (for recorders with the other convention); the caller keeps whichever reproduces applied_torque."""
     cmd = run.torque_cmd
     if len(cmd) == 0:
         return []
     order = np.argsort(cmd.log_time_ns, kind="stable")
     arrive, values = cmd.log_time_ns[order], cmd.values[order]
-    limit = _max_torque(run)
-    if limit is not None:
-        values = np.clip(values, -limit, limit)
+    holder = run.provenance.get("settings")
+    if isinstance(holder, Mapping) and holder.get("lockstep") is True:
+        # lockstep (`railgrip run --fast`): commands are a queue, the k-th received is taken at the start of
+        # the k-th period whenever it arrived, so its effective arrival is k periods
+        period_ns = rate_to_period_ns(run.publish_rate, "publish_rate")
+        arrive = np.arange(len(values), dtype=np.int64) * period_ns
+    valid = np.isfinite(values)
+    arrive, values = arrive[valid], values[valid]
+    settings = _node_settings(run)
+    limit = settings.get("max_torque")
+    if limit is not None and limit > 0.0:
+        values = np.minimum(np.maximum(values, -limit), limit)
+    timeout_ns = int(round(settings.get("command_timeout", 0.0) * 1e9))
+    drop = settings.get("timeout_ramp_rate", 0.0) * dt_ns * 1e-9
     starts = np.arange(n_steps, dtype=np.int64) * dt_ns
     out = []
     for side in ("right", "left"):  # a <= start ; a < start
         k = np.searchsorted(arrive, starts, side=side) - 1
-        out.append(np.where(k >= 0, values[np.maximum(k, 0)], 0.0))
+        torques = np.where(k >= 0, values[np.maximum(k, 0)], 0.0)
+        if timeout_ns > 0 and len(arrive):
+            late = (k >= 0) & (starts - arrive[np.maximum(k, 0)] >= timeout_ns)
+            torques = torques.tolist()
+            for j in np.flatnonzero(late).tolist():
+                m = torques[j - 1] if j > 0 else 0.0
+                torques[j] = math.copysign(max(abs(m) - drop, 0.0), m)
+            torques = np.asarray(torques)
+        out.append(torques)
     return out
+
+
+def parameter_changes(run: Run) -> list[tuple[int, dict[str, float]]]:
+    """Model parameters changed while the run went on (a wet patch), as the node records them: metadata
+    records `railgrip.set_parameters@<sim time ns>`; [(time [ns], {name: value})] in time order."""
+    out = []
+    prefix = f"{PROVENANCE}.set_parameters@"
+    for name, record in run.metadata.items():
+        if name.startswith(prefix):
+            try:
+                t_ns = int(name[len(prefix):])
+                values = {k: float(v) for k, v in record.items()}
+            except ValueError:
+                raise BagError(run.path, f"metadata record {name!r} is not a parameter change") from None
+            out.append((t_ns, values))
+    return sorted(out, key=lambda item: item[0])
 
 
 def resimulation_input(run: Run, input: str = "auto") -> tuple[np.ndarray, str]:
@@ -523,15 +566,32 @@ def resimulation_input(run: Run, input: str = "auto") -> tuple[np.ndarray, str]:
 
 
 def resimulate(run: Run, input: str = "auto") -> Samples:
-    """Run the core again with the bag's parameters, rates, initial state and recorded input (see
-    `resimulation_input`); returns the `Samples` at the run's own sample times (arrays line up with run.t)."""
+    """Run the core again with the bag's parameters (and their recorded changes), rates, initial state and
+    recorded input (see `resimulation_input`); returns the `Samples` at the run's own sample times (arrays
+    line up with run.t)."""
     p, physics, per, period_ns, state = _setup(run)
     torques, _ = resimulation_input(run, input)
     try:
         sim = Simulator(p, physics, state)
     except ValueError as err:
         raise BagError(run.path, f"provenance does not make a valid simulator: {err}") from None
-    full = sim.advance(torques, per)
+    parts, done = [], 0
+    for t_ns, values in parameter_changes(run):
+        step = min(t_ns // sim.dt_ns, len(torques))
+        if step % per:
+            raise BagError(run.path, f"parameter change at {t_ns} ns is not at a publish-period boundary")
+        if step > done:
+            parts.append(sim.advance(torques[done:step], per))
+            done = step
+        try:
+            sim.set_params(sim.params.replace(**values))
+        except ParameterError as err:
+            raise BagError(run.path, f"recorded parameter change at {t_ns * 1e-9:.4f} s is invalid: {err}") from None
+    if done < len(torques):
+        parts.append(sim.advance(torques[done:], per))
+    from .scenario import concat_samples
+
+    full = concat_samples(parts)
     k = run.time_ns // period_ns - 1
     return Samples(*(getattr(full, f)[k] for f in Samples.__dataclass_fields__))
 

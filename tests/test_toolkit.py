@@ -425,3 +425,63 @@ def test_bad_bags_fail_their_test_cleanly_and_a_cut_one_runs_with_a_warning(pyte
         assert re.search(rf"railgrip bag unusable: \S*{kind}\.mcap: {why}", text), (kind, text)
     assert "Traceback" not in text and "bag.py" not in text  # no frames from inside the reader
     assert "BagRecoveryWarning" in text and "truncated.mcap: file was cut" in text
+
+
+def node_ticks(scenario, commands, *, timeout_s, ramp_rate, max_torque, changes=()):
+    """An independent, tick-by-tick imitation of railgrip_ros.sim_node (its `_torques` and the parameter
+    callback): commands (arrival period, value) are taken between ticks; after `timeout_s` of sim time without
+    one the torque ramps to zero; `changes` (period, {name: value}) land between ticks too."""
+    per = scenario.steps_per_sample
+    sim = Simulator(scenario.params, scenario.physics_rate, scenario.initial_state)
+    pending, changes = dict(commands), dict(changes)
+    cmd, cmd_time, applied, parts = 0.0, None, 0.0, []
+    timeout_ns, drop = int(round(timeout_s * 1e9)), ramp_rate * sim.dt
+    for tick in range(scenario.n_samples()):
+        if tick in changes:
+            sim.set_params(sim.params.replace(**changes[tick]))
+        if tick in pending and np.isfinite(pending[tick]):
+            cmd, cmd_time = min(max(pending[tick], -max_torque), max_torque), sim.time_ns
+        torques, m = [], applied
+        for i in range(per):
+            if cmd_time is not None and sim.time_ns + i * sim.dt_ns - cmd_time >= timeout_ns:
+                m = float(np.copysign(max(abs(m) - drop, 0.0), m))
+            else:
+                m = cmd
+            torques.append(m)
+        applied = m
+        parts.append(sim.advance(torques, per))
+    from railgrip_core.scenario import concat_samples
+    return concat_samples(parts)
+
+
+def test_commands_with_a_timeout_a_clamp_a_bad_value_and_a_wet_patch_reproduce_bit_for_bit(made, tmp_path):
+    _, scenario, _ = made["paper_emu"]
+    scenario = dataclasses.replace(scenario, duration=6.3)
+    period_ns = int(1e9 / scenario.publish_rate)
+    commands = {k: float(scenario.torque(k * 1e-3)) for k in range(0, 5200, 10)}  # a 100 Hz driver ...
+    commands[3000] = 99_000.0  # ... one command beyond max_torque
+    commands[3010] = float("nan")  # ... one the node ignores
+    # ... then silent from 5.19 s: timeout after 0.5 s, ramp to zero
+    wet = {"adhesion_force": 25309.8, "sliding_force": 10123.92}
+    samples = node_ticks(scenario, commands, timeout_s=0.5, ramp_rate=50000.0, max_torque=60000.0,
+                         changes=[(4500, wet)])
+    assert samples.applied_torque[-1] == 0.0 and 0.0 < samples.applied_torque[5750] < samples.applied_torque[5600]
+    path = write_bag(tmp_path / "node_ticks.mcap", scenario, samples,
+                     commands=[(k * period_ns, v) for k, v in commands.items()],
+                     extra={"settings": {"max_torque": 60000.0, "command_timeout": 0.5,
+                                         "timeout_ramp_rate": 50000.0}})
+    with Ros2BagWriter(tmp_path / "with_change.mcap") as writer:  # the node's record of the change
+        writer.add_metadata(f"{PROVENANCE}.set_parameters@{4500 * period_ns}", {k: repr(v) for k, v in wet.items()})
+        for name, record in load_run(path).metadata.items():
+            if name != "rosbag2":
+                writer.add_metadata(name, record)
+        open_topics(writer)
+        for msg in iter_messages(path):
+            writer.write(msg.topic, msg.log_time_ns, msg.data)
+    run = load_run(tmp_path / "with_change.mcap")
+    assert testing.parameter_changes(run) == [(4500 * period_ns, wet)]
+    assert assert_matches_resimulation(run) == "commands"
+    # without the recorded change the same bag does not re-simulate: the wet patch matters
+    run_without = load_run(path)
+    with pytest.raises(AssertionError, match="bit-identical expected"):
+        assert_matches_resimulation(run_without)
