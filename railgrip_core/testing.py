@@ -18,12 +18,13 @@ Re-simulation (`resimulate`, `assert_matches_resimulation`) runs the core again 
 (parameters and their recorded changes, rates, initial state) with the bag's own record of the input:
 
 * ``input="commands"``: the `torque_cmd` messages at their arrival sim time, each applied from the first physics
-  step that starts at or after it (the node's rule), through the node's torque limit and command timeout.  This rebuilds the exact
-  per-step input, so the outputs must agree bit for bit; it is used only when the rebuilt input reproduces
-  the recorded `applied_torque` at every period end exactly.
+  step that starts at or after it (the node's rule), through the node's torque limit and command timeout.
+  This rebuilds the exact per-step input, so the outputs must agree bit for bit; it is used only when the
+  rebuilt input reproduces the recorded `applied_torque` at every period end exactly.
 * ``input="applied_torque"``: the recorded `applied_torque` held over each publish period (zero-order hold).
-  It is the torque of the period's *last* physics step, so wherever the input changes inside a period
-  (a ramp, a command arriving between two publishes) it is off by up to one period of the input's change,
+  It is the torque of the period's *last* physics step.  The node holds a command over a whole period, so for
+  its bags this is exact too (but for a timeout ramp); wherever the input changes inside a period (the
+  batch path's per-step means of a ramp) it is off by up to one period of the input's change,
   and stick-slip, being a threshold phenomenon, then shifts slip events by a period or more.  The honest
   comparison is therefore not pointwise in the vibrations: see `ZOH_TOLERANCES`.
 * ``input="auto"`` (default): "commands" when it is exact, else "applied_torque".
@@ -54,7 +55,8 @@ from .topics import CLOCK_TOPIC, COMMAND_TOPIC, STATE_TOPICS
 __all__ = [
     "Run", "Series", "RunWarning", "load_run", "onset", "onset_time", "onset_torque", "vibration_intervals",
     "vibrations_end", "dominant_frequency", "assert_vibration_onset", "assert_no_slip", "assert_vibrations_end",
-    "resimulate", "resimulation_input", "parameter_changes", "compare_resimulation", "assert_matches_resimulation", "ZOH_TOLERANCES",
+    "resimulate", "resimulation_input", "parameter_changes", "compare_resimulation", "assert_matches_resimulation",
+    "ZOH_TOLERANCES",
     "BagError", "BagRecoveryWarning",
 ]
 
@@ -596,7 +598,8 @@ def resimulate(run: Run, input: str = "auto") -> Samples:
     return Samples(*(getattr(full, f)[k] for f in Samples.__dataclass_fields__))
 
 
-# Tolerances for input="applied_torque" (zero-order hold); measured on the reference bags (bags/README.md):
+# Tolerances for input="applied_torque" (zero-order hold), 2-5x the worst measured on the four reference
+# scenarios through the batch path (bags/README.md, "Re-simulation and its tolerances"):
 #  * speeds: pointwise, relative to the run's peak |value|.  The hold leads a ramp by half a period on
 #    average, which moves the speeds by ~2.5e-4 of their peak on the paper run;
 #  * tangential force: pointwise only where both runs adhere and neither is within `force_guard` [s] of a

@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import re
 import struct
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,7 @@ from railgrip_core.batch import run_to_bag
 from railgrip_core.errors import BagError
 from railgrip_core.mcap_writer import Ros2BagWriter
 from railgrip_core.recording import PROVENANCE, open_topics, provenance, write_samples
-from railgrip_core.scenario import load_scenario, simulate
+from railgrip_core.scenario import load_scenario
 from railgrip_core.solver import Simulator, steps_per_sample
 from railgrip_core.testing import (assert_matches_resimulation, assert_no_slip, assert_vibration_onset,
                                    assert_vibrations_end, load_run, resimulate, resimulation_input)
@@ -390,7 +389,7 @@ def copy_bags(pytester, made, names):
 def test_marker_parametrizes_over_a_folder_and_failures_read_as_the_toolkit_words_them(pytester, made):
     copy_bags(pytester, made, ["paper_emu", "below_threshold"])
     pytester.makepyfile(test_user=USER_TEST.format(globs='"bags/*.mcap"'))
-    result = pytester.runpytest_subprocess("-v", "-p", "railgrip")
+    result = pytester.runpytest_subprocess("-v")  # the plugin comes in by its pytest11 entry point
     result.assert_outcomes(passed=1, failed=1)
     result.stdout.fnmatch_lines(["*test_grip?below_threshold.mcap? PASSED*", "*test_grip?paper_emu.mcap? FAILED*",
                                  "*AssertionError: paper_emu.mcap: expected no slip, found onset at *"])
