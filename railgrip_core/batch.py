@@ -31,11 +31,12 @@ def run_to_bag(scenario: Scenario, out: str | Path, progress=None):
     samples, sim = simulate(scenario, progress)
     with Ros2BagWriter(out) as writer:
         open_topics(writer)
-        write_samples(writer, samples)
+        # provenance first: a bag cut short still says how it was made
         writer.add_metadata(PROVENANCE, provenance(
             scenario.params, physics_rate=scenario.physics_rate, publish_rate=scenario.publish_rate,
             source="railgrip simulate", scenario=scenario.raw,
             extra={"scenario_file": scenario.source, "initial_state": scenario.initial_state._asdict()}))
+        write_samples(writer, samples)
     return samples, sim
 
 

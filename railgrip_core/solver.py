@@ -311,32 +311,59 @@ def step(state: State, torque: float, p: ModelParams, dt: float) -> tuple[State,
     return _general_step(state, torque, p, dt)
 
 
+class _Fast(NamedTuple):
+    """Constants of the closed-form stick step for one (params, dt); see `_fast_stick`."""
+
+    r: float
+    beta: float
+    t0: float
+    half_dt: float
+    half_dt_alpha: float
+    base: float  #: beta + dt^2/2 * (r^2/J + 1/m) [m/N]
+    dt_J: float
+    dt_Jr: float
+    dt_m: float
+    r_J: float
+    c_force: float  #: half_dt*(2/m - 2 r^2/J): how T changes the predicted rolling speed [m/(s·N)]
+    c_resist: float  #: half_dt/m [s/kg]
+
+
+def _fast_constants(p: ModelParams, dt: float) -> _Fast:
+    r, J, m = p.wheel_radius, p.inertia, p.mass
+    half_dt = 0.5 * dt
+    return _Fast(r, p.creep_beta, p.adhesion_force, half_dt, half_dt * p.creep_alpha,
+                 p.creep_beta + half_dt * dt * (r * r / J + 1.0 / m), dt / J, dt / J * r, dt / m, r / J,
+                 half_dt * (2.0 / m - 2.0 * r * r / J), half_dt / m)
+
+
+def _torque_split(torque, p: ModelParams):
+    """(drive, wheel resistance) of a torque command [N·m]: a negative command is a brake, not a drive."""
+    drive = np.maximum(torque, 0.0)
+    return drive, p.resistance_torque + np.maximum(np.negative(torque), 0.0)
+
+
 def _fast_stick(state: State, torque: float, p: ModelParams, dt: float) -> State | None:
     """Closed-form stick step for a wheel and vehicle that keep moving forward; None if that is not the case.
 
-    It is the linear piece of `_Step.stick_force` where neither Coulomb element holds; `Simulator.advance`
-    inlines exactly these operations, in this order, so both paths give identical bits.
+    It is the linear piece of `_Step.stick_force` where neither Coulomb element holds (theta = 1/2).
+    `Simulator.advance` runs exactly these operations, in this order (the torque terms vectorised, which numpy
+    rounds the same way), so both paths give identical bits.
     """
+    k = _fast_constants(p, dt)
     v, w, T = state
-    r, J, m, beta = p.wheel_radius, p.inertia, p.mass, p.creep_beta
-    if torque >= 0.0:
-        drive, wheel_resist = torque, p.resistance_torque
-    else:
-        drive, wheel_resist = 0.0, p.resistance_torque - torque
+    drive, resist = (float(x) for x in _torque_split(torque, p))
+    P = k.dt_J * (drive - resist)
+    Q = k.half_dt * (k.r_J * (drive - resist))
     F = resistance_force(p, v)
-    cw = dt / J * wheel_resist
-    cv = dt / m * F
-    half_dt = 0.5 * dt
-    V = r * w + v + half_dt * (r / J * (drive - wheel_resist - 2.0 * r * T) + (2.0 * T - F) / m)
-    hdamp = half_dt * p.creep_alpha * V
-    Xw = w + dt / J * (drive - r * T)
-    Xv = v + dt / m * T
-    base = beta + half_dt * dt * (r * r / J + 1.0 / m)
-    t_end = (beta * T - hdamp * T + half_dt * ((r * w - v) + r * (Xw - cw) - Xv + cv)) / (base + hdamp)
-    xw = Xw - dt / J * r * t_end
-    xv = Xv + dt / m * t_end
-    if V >= 0.0 and xw > cw and xv > cv and -p.adhesion_force <= t_end <= p.adhesion_force:
-        return State(xv - cv, xw - cw, t_end)
+    V = k.r * w + v + Q + k.c_force * T - k.c_resist * F
+    hdamp = k.half_dt_alpha * V
+    Ww = w + P - k.dt_Jr * T
+    Vv = v + k.dt_m * T - k.dt_m * F
+    t_end = ((k.beta - hdamp) * T + k.half_dt * ((k.r * w - v) + k.r * Ww - Vv)) / (k.base + hdamp)
+    w_end = Ww - k.dt_Jr * t_end
+    v_end = Vv + k.dt_m * t_end
+    if V >= 0.0 and w_end > 0.0 and v_end > 0.0 and -k.t0 <= t_end <= k.t0:
+        return State(v_end, w_end, t_end)
     return None
 
 
@@ -479,65 +506,67 @@ class Simulator:
         out_M = np.empty(n_samples)
         out_slip = np.empty(n_samples)
         out_flag = np.zeros(n_samples, dtype=np.uint8)
-        torque_list = [float(x) for x in torques]
-
         p, dt = self.params, self.dt
-        r, J, m, beta, t0 = p.wheel_radius, p.inertia, p.mass, p.creep_beta, p.adhesion_force
-        mopr, fa, fb, fc = (p.resistance_torque, p.resistance_force, p.resistance_force_per_speed,
-                            p.resistance_force_per_speed_squared)
-        half_dt = 0.5 * dt
-        half_dt_alpha = half_dt * p.creep_alpha
-        base = beta + half_dt * dt * (r * r / J + 1.0 / m)
-        dt_J, dt_m = dt / J, dt / m
+        torque_arr = np.asarray(torques, dtype=float)
+        drive_arr, resist_arr = _torque_split(torque_arr, p)
+        k = _fast_constants(p, dt)
+        # torque terms of every step at once (see _fast_stick for the same operations on scalars)
+        P_list = (k.dt_J * (drive_arr - resist_arr)).tolist()
+        Q_list = (k.half_dt * (k.r_J * (drive_arr - resist_arr))).tolist()
+        torque_list = torque_arr.tolist()
+        r, beta, t0, half_dt, half_dt_alpha, base = k.r, k.beta, k.t0, k.half_dt, k.half_dt_alpha, k.base
+        dt_Jr, dt_m, c_force, c_resist = k.dt_Jr, k.dt_m, k.c_force, k.c_resist
+        fa, fb, fc = p.resistance_force, p.resistance_force_per_speed, p.resistance_force_per_speed_squared
         c = self.counters
-        wheel_imp = veh_imp = drive_imp = slip_total = 0.0
+        # impulses: the fast path's are dt*resist and dt*F; the general steps add what differs from that
+        wheel_extra = veh_extra = slip_total = 0.0
+        force_sum = 0.0
         slip_steps = onsets = 0
         v, w, T = self.state
-        i = 0
-        for k in range(n_samples):
-            period_slip = 0.0
-            period_flag = 0
-            for _ in range(steps_per_sample):
-                M = torque_list[i]
-                i += 1
-                # --- the fast path: exactly the operations of _fast_stick, inlined -------------------------
-                if M >= 0.0:
-                    drive, wheel_resist = M, mopr
-                else:
-                    drive, wheel_resist = 0.0, mopr - M
-                cw = dt_J * wheel_resist
-                F = fa + abs(v) * (fb + abs(v) * fc)
-                cv = dt_m * F
-                V = r * w + v + half_dt * (r / J * (drive - wheel_resist - 2.0 * r * T) + (2.0 * T - F) / m)
-                hdamp = half_dt_alpha * V
-                Xw = w + dt_J * (drive - r * T)
-                Xv = v + dt_m * T
-                t_end = (beta * T - hdamp * T + half_dt * ((r * w - v) + r * (Xw - cw) - Xv + cv)) / (base + hdamp)
-                xw = Xw - dt_J * r * t_end
-                xv = Xv + dt_m * t_end
-                drive_imp += dt * drive
-                if V >= 0.0 and xw > cw and xv > cv and -t0 <= t_end <= t0:
-                    w = xw - cw
-                    v = xv - cv
-                    T = t_end
-                    wheel_imp += dt * wheel_resist
-                    veh_imp += dt * F
-                    continue
-                # --- everything else: the reference step ------------------------------------------------
+        period_slip = 0.0
+        period_flag = 0
+        countdown = steps_per_sample
+        k_out = 0
+        i = -1
+        for M, P, Q in zip(torque_list, P_list, Q_list):
+            i += 1
+            # --- the fast path: exactly the operations of _fast_stick -------------------------------------
+            F = fa + abs(v) * (fb + abs(v) * fc)
+            V = r * w + v + Q + c_force * T - c_resist * F
+            hdamp = half_dt_alpha * V
+            Ww = w + P - dt_Jr * T
+            Vv = v + dt_m * T - dt_m * F
+            t_end = ((beta - hdamp) * T + half_dt * ((r * w - v) + r * Ww - Vv)) / (base + hdamp)
+            w_end = Ww - dt_Jr * t_end
+            v_end = Vv + dt_m * t_end
+            if V >= 0.0 and w_end > 0.0 and v_end > 0.0 and -t0 <= t_end <= t0:
+                w, v, T = w_end, v_end, t_end
+                force_sum += F
+            else:
+                # --- everything else: the reference step --------------------------------------------------
                 (v, w, T), res = _general_step(State(v, w, T), M, p, dt)
-                wheel_imp += res.wheel_impulse
-                veh_imp += res.vehicle_impulse
+                wheel_extra += res.wheel_impulse - dt * float(resist_arr[i])
+                veh_extra += res.vehicle_impulse
                 if res.slip_distance != 0.0:
                     period_slip += res.slip_distance
                     period_flag = 1
                     slip_steps += 1
                 if res.events:
                     onsets += res.events
-                    c.onset_times.append((self.step_count + i - 1 + res.first_event_fraction) * dt)
-            out_w[k], out_v[k], out_T[k], out_M[k] = w, v, T, M
-            out_slip[k] = period_slip / (steps_per_sample * dt)
-            out_flag[k] = period_flag
-            slip_total += period_slip
+                    c.onset_times.append((self.step_count + i + res.first_event_fraction) * dt)
+            countdown -= 1
+            if countdown == 0:
+                out_w[k_out], out_v[k_out], out_T[k_out], out_M[k_out] = w, v, T, M
+                out_slip[k_out] = period_slip / (steps_per_sample * dt)
+                out_flag[k_out] = period_flag
+                slip_total += period_slip
+                period_slip = 0.0
+                period_flag = 0
+                countdown = steps_per_sample
+                k_out += 1
+        wheel_imp = dt * float(np.sum(resist_arr)) + wheel_extra
+        veh_imp = dt * force_sum + veh_extra
+        drive_imp = dt * float(np.sum(drive_arr))
         self.state = State(v, w, T)
         first = self.step_count
         self.step_count += n
