@@ -53,12 +53,16 @@ def sim_main(argv: list[str]) -> int:
     parser.add_argument("--real-time-factor", type=float, metavar="R", help="sim s per wall s; 0 = flat out")
     args = parser.parse_args(argv)
     extra: list[str] = []
+    tmp = None
     for path in args.params:
         problem = check_params_file(path)
         if problem:
             print(f"railgrip sim: {problem}", file=sys.stderr)
             return 2
-        extra += ["--params-file", path]
+        if tmp is None:
+            import tempfile
+            tmp = tempfile.TemporaryDirectory(prefix="railgrip_sim_")
+        extra += ["--params-file", any_namespace(path, tmp.name)]
     if args.record:
         extra += ["-p", f"record_path:={args.record}"]
     if args.real_time_factor is not None:
@@ -71,7 +75,35 @@ def sim_main(argv: list[str]) -> int:
                 return 2
     from .sim_node import main
 
-    return main(["railgrip_sim", "--ros-args", *extra, *ros_args])
+    try:
+        return main(["railgrip_sim", "--ros-args", *extra, *ros_args])
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def any_namespace(path: str, folder: str) -> str:
+    """A copy of a params file whose `railgrip_sim:` section also applies in a namespace (`-r __ns:=/ws1`):
+    rcl matches `railgrip_sim` only at the root, so the section is re-keyed `/**/railgrip_sim`."""
+    import os
+
+    import yaml
+
+    from railgrip_core.params import NODE_NAME
+
+    with open(path) as f:
+        doc = yaml.safe_load(f)
+    out = {k: v for k, v in doc.items() if k not in (NODE_NAME, "/" + NODE_NAME)}
+    merged: dict = {}
+    for key in (NODE_NAME, "/" + NODE_NAME):
+        if isinstance(doc.get(key), dict):
+            merged.update(doc[key].get("ros__parameters") or {})
+    if merged:
+        out["/**/" + NODE_NAME] = {"ros__parameters": merged}
+    target = os.path.join(folder, f"{len(os.listdir(folder))}_{os.path.basename(path)}")
+    with open(target, "w") as f:
+        yaml.safe_dump(out, f, sort_keys=False)
+    return target
 
 
 def check_params_file(path: str) -> str | None:

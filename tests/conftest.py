@@ -1,0 +1,211 @@
+"""Shared fixtures: an isolated ROS domain per test run, `railgrip` subprocesses, an in-process test node.
+
+* `needs_ros`: skip marker for tests that need rclpy (declared once, here).
+* `ros_env` (session): the environment every DDS participant of this run uses -- a ROS_DOMAIN_ID in 1..100
+  picked from the pid and held with a lock file so two concurrent runs never share one, and discovery kept on
+  the local host.  It is also put into os.environ, so rclpy in the test process joins the same domain.
+* `railgrip(*args)` / `start_railgrip(*args)`: the `railgrip` command of the current interpreter's venv
+  (`sys.executable -m railgrip_ros.cli`), run to completion or started in the background.
+* `ros_node` (module): an rclpy node spinning in a thread of the test process, with helpers to collect topics,
+  publish and call services.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = REPO / "config" / "emu_bo2222bo.yaml"
+HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
+needs_ros = pytest.mark.skipif(not HAVE_RCLPY, reason="rclpy is not installed (pip install railgrip[ros])")
+
+WAIT = 30.0  # [s] wall: how long a test waits for something before it fails (never a pass/fail timing)
+
+
+def _lock_domain() -> tuple[int, object]:
+    """A ROS_DOMAIN_ID in 1..100, starting from the pid, that no other test run on this machine holds."""
+    start = os.getpid() % 100
+    for i in range(100):
+        domain = 1 + (start + i) % 100
+        f = open(os.path.join(tempfile.gettempdir(), f"railgrip_ros_domain_{domain}.lock"), "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        return domain, f
+    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+
+
+@pytest.fixture(scope="session")
+def ros_env():
+    domain, lock = _lock_domain()
+    env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1"}
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    full = dict(os.environ)
+    full.pop("ROS_STATIC_PEERS", None)
+    yield full
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+    lock.close()
+
+
+def railgrip_cmd(*args) -> list[str]:
+    return [sys.executable, "-m", "railgrip_ros.cli", *map(str, args)]
+
+
+@pytest.fixture
+def railgrip(ros_env):
+    """Run `railgrip ARGS...` to completion: CompletedProcess with text stdout/stderr."""
+    def run(*args, timeout: float = 120.0, **kw):
+        return subprocess.run(railgrip_cmd(*args), env=ros_env, capture_output=True, text=True, timeout=timeout,
+                              cwd=REPO, **kw)
+    return run
+
+
+@pytest.fixture
+def start_railgrip(ros_env, tmp_path):
+    """Start `railgrip ARGS...` in the background (stderr to a file); every process is stopped at teardown."""
+    procs: list[subprocess.Popen] = []
+
+    def start(*args, **kw) -> subprocess.Popen:
+        log = open(tmp_path / f"proc{len(procs)}.log", "w+")
+        proc = subprocess.Popen(railgrip_cmd(*args), env=ros_env, stdout=log, stderr=subprocess.STDOUT, cwd=REPO,
+                                text=True, **kw)
+        proc.log = log  # type: ignore[attr-defined]
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:  # a clean stop: a killed DDS participant stays "matched" for its lease time
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        proc.log.close()
+
+
+def output(proc: subprocess.Popen) -> str:
+    proc.log.flush()
+    proc.log.seek(0)
+    return proc.log.read()
+
+
+def wait_for(predicate, what: str, timeout: float = WAIT, period: float = 0.02):
+    """Poll until predicate() is truthy (returns it) or fail naming `what`."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    pytest.fail(f"timed out after {timeout:g} s waiting for {what}")
+
+
+class RosTestNode:
+    """An rclpy node of the test process: collects topics, publishes, calls services (spun in a thread)."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.node import Node
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node("railgrip_test", context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.data: dict[str, list] = {}
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:
+            pass
+
+    def collect(self, topic: str, msgtype: str, qos=None):
+        """Keep every message of `topic` (decoded by railgrip_core.cdr from the raw bytes: cheaper than rclpy's
+        deserialisation, which matters at 8 kHz in one Python process); /clock values are int ns."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from railgrip_core import cdr
+        from railgrip_ros.conversions import message_class
+
+        self.data.setdefault(topic, [])
+        if msgtype.endswith("Float64"):
+            decode = cdr.decode_float64
+        elif msgtype.endswith("UInt8"):
+            decode = cdr.decode_uint8
+        elif msgtype.endswith("Clock"):
+            def decode(data):
+                c = cdr.decode(msgtype, bytes(data))["clock"]
+                return c["sec"] * 1_000_000_000 + c["nanosec"]
+        else:
+            def decode(data):
+                return cdr.decode(msgtype, bytes(data))
+
+        def cb(data):
+            value = decode(data)
+            with self.lock:
+                self.data[topic].append(value)
+        qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        return self.node.create_subscription(message_class(msgtype), topic, cb, qos, raw=True)
+
+    def values(self, topic: str) -> list:
+        with self.lock:
+            return list(self.data.get(topic, []))
+
+    def clear(self, topic: str) -> None:
+        with self.lock:
+            self.data[topic] = []
+
+    def call(self, srv_cls, name: str, request, timeout: float = WAIT):
+        client = self.node.create_client(srv_cls, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                pytest.fail(f"service {name} did not appear")
+            future = client.call_async(request)
+            end = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < end:
+                time.sleep(0.01)
+            if not future.done():
+                pytest.fail(f"service {name} did not answer")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def ros_node(ros_env):
+    if not HAVE_RCLPY:
+        pytest.skip("rclpy is not installed")
+    node = RosTestNode()
+    yield node
+    node.close()

@@ -1,0 +1,361 @@
+"""The node railgrip_sim in its own process, driven over DDS by this test process (isolated ROS_DOMAIN_ID).
+
+Runs use real_time_factor 1 and a second or two of sim time each; every wait has a generous wall-time limit
+that only turns a hang into a failure, never a timing into a verdict.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import warnings
+
+import numpy as np
+import pytest
+
+from conftest import PARAMS, needs_ros, output, wait_for
+from railgrip_core.analysis import quasi_static_threshold
+from railgrip_core.bag import BagRecoveryWarning, read_bag
+from railgrip_core.params import load_params_file
+
+pytestmark = [needs_ros, pytest.mark.ros]
+
+P = load_params_file(PARAMS)
+THRESHOLD = quasi_static_threshold(P)  # 21.6 kN·m at the axle
+FLOATS = ("wheel_speed", "vehicle_speed", "tangential_force", "slip_velocity", "applied_torque")
+
+
+class Graph:
+    """This test's view of one sim: subscriptions and a torque_cmd publisher in the sim's own namespace, made
+    fresh for the test (so nothing queued from an earlier sim can reach it) and destroyed after it."""
+
+    def __init__(self, ros_node, ns: str):
+        from std_msgs.msg import Float64
+
+        from railgrip_ros.conversions import COMMAND_QOS
+
+        self.ros, self.ns = ros_node, ns
+        self.topics = [f"/{ns}/{t}" for t in FLOATS + ("slip_state",)] + ["/clock"]
+        for key in self.topics:
+            ros_node.clear(key)
+        self.subs = [ros_node.collect(f"/{ns}/{t}", "std_msgs/msg/Float64") for t in FLOATS]
+        self.subs.append(ros_node.collect(f"/{ns}/slip_state", "std_msgs/msg/UInt8"))
+        self.subs.append(ros_node.collect("/clock", "rosgraph_msgs/msg/Clock"))
+        self.cmd = ros_node.node.create_publisher(Float64, f"/{ns}/torque_cmd", COMMAND_QOS)
+
+    def values(self, topic: str) -> list:
+        return self.ros.values(topic if topic.startswith("/") else f"/{self.ns}/{topic}")
+
+    def clear(self) -> None:
+        for key in self.topics:
+            self.ros.clear(key)
+
+    def call(self, srv_cls, name: str, request):
+        return self.ros.call(srv_cls, f"/{self.ns}/railgrip_sim/{name}", request)
+
+    def close(self) -> None:
+        for sub in self.subs:
+            self.ros.node.destroy_subscription(sub)
+        self.ros.node.destroy_publisher(self.cmd)
+
+
+@pytest.fixture
+def graph(ros_node, request):
+    g = Graph(ros_node, "t_" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:40])
+    yield g
+    g.close()
+
+
+def send(graph, value: float) -> None:
+    from std_msgs.msg import Float64
+
+    graph.cmd.publish(Float64(data=float(value)))
+
+
+def clock_ns(graph) -> list[int]:
+    return graph.values("/clock")
+
+
+@pytest.fixture
+def sim(graph, start_railgrip, tmp_path):
+    """Start a sim in the test's namespace (extra `-p` settings as arguments), wait for its outputs."""
+    def start(*settings: str, record: bool = True):
+        args = ["sim", "--params", PARAMS]
+        bag = tmp_path / "live.mcap"
+        if record:
+            args += ["--record", bag]
+        args += ["--ros-args", "-r", f"__ns:=/{graph.ns}", "-p", "command_timeout:=0.0"]  # commands held
+        for s in settings:
+            args += ["-p", s]
+        proc = start_railgrip(*args)
+        wait_for(lambda: proc.poll() is not None or "real_time_factor" in output(proc), "the sim to start")
+        graph.clear()
+        wait_for(lambda: proc.poll() is not None or (len(graph.values("wheel_speed")) > 5
+                                                      and graph.cmd.get_subscription_count() > 0),
+                 "the sim's outputs and its torque_cmd subscription")
+        assert proc.poll() is None, output(proc)
+        proc.bag = bag
+        return proc
+    return start
+
+
+def latest(graph, topic: str):
+    values = graph.values(topic)
+    return values[-1] if values else None
+
+
+def test_outputs_respond_with_signs_and_units(graph, sim):
+    proc = sim()
+    send(graph, 10000.0)  # traction well below the adhesion limit
+    wait_for(lambda: latest(graph, "applied_torque") == 10000.0, "applied_torque = 10000 N·m")
+    wait_for(lambda: latest(graph, "vehicle_speed") > 0.5, "the vehicle to reach 0.5 m/s")
+    w, v, T = latest(graph, "wheel_speed"), latest(graph, "vehicle_speed"), latest(graph, "tangential_force")
+    assert w > 0 and v > 0 and T > 0  # traction: forward wheel, forward vehicle, force driving the vehicle
+    assert set(graph.values("slip_state")) == {0}
+    assert all(x == 0.0 for x in graph.values("slip_velocity"))  # exactly 0.0 in adhesion
+    send(graph, -15000.0)  # braking
+    wait_for(lambda: latest(graph, "applied_torque") == -15000.0, "applied_torque = -15000 N·m")
+    wait_for(lambda: latest(graph, "tangential_force") < 0, "a braking (negative) tangential force")
+    assert latest(graph, "wheel_speed") >= 0.0  # a brake never reverses the wheel
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    # units, from the recorded samples of the traction phase: m dv/dt = 2T and J domega/dt = M - 2rT
+    # (eqs. 7a, 7b) hold only if v is in m/s, omega in rad/s, T in N per wheel and M in N·m
+    run = read_bag(proc.bag)
+    m = run["applied_torque"].values
+    sel = np.flatnonzero(m == 10000.0)
+    sel = sel[sel <= sel[0] + np.argmax(m[sel[0]:] != 10000.0) - 1] if np.any(m[sel[0]:] != 10000.0) else sel
+    t, T = run["tangential_force"].t[sel], run["tangential_force"].values[sel]
+    v, w = run["vehicle_speed"].values[sel], run["wheel_speed"].values[sel]
+    impulse = np.trapezoid(T, t)
+    assert v[-1] - v[0] == pytest.approx(2 * impulse / P.mass, rel=0.01)
+    assert w[-1] - w[0] == pytest.approx((10000.0 * (t[-1] - t[0]) - 2 * P.wheel_radius * impulse) / P.inertia,
+                                         rel=0.01)
+
+
+def test_slip_state_above_the_limit_and_back(graph, sim):
+    sim()
+    send(graph, 1.5 * THRESHOLD)
+    wait_for(lambda: 1 in graph.values("slip_state"), "slip_state 1 above the adhesion limit")
+    assert max(graph.values("slip_velocity")) > 0.0
+    assert max(graph.values("tangential_force")) <= P.adhesion_force
+    send(graph, 0.0)
+    wait_for(lambda: latest(graph, "applied_torque") == 0.0, "the torque to drop")
+    n = len(graph.values("slip_state"))
+    # with no torque the spinning wheel is braked by the grip until it re-adheres, and then it stays adhered
+    wait_for(lambda: graph.values("slip_state")[n:][-200:].count(0) == 200, "200 adhered periods in a row")
+    assert latest(graph, "slip_velocity") == 0.0
+
+
+def test_clock_is_monotonic_and_matches_the_samples(graph, sim):
+    proc = sim()
+    send(graph, 5000.0)
+    wait_for(lambda: len(graph.values("/clock")) > 500, "500 /clock messages")
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    ticks = np.array(clock_ns(graph), dtype=np.int64)
+    assert np.all(np.diff(ticks) > 0)
+    assert np.all(np.diff(ticks) % 1_000_000 == 0)  # whole publish periods (a slow subscriber may miss some)
+    run = read_bag(proc.bag)
+    clock = run["/clock"]
+    assert set(np.diff(clock.log_time_ns).tolist()) == {1_000_000}  # the lossless record: every period
+    np.testing.assert_array_equal(np.round(clock.values * 1e9).astype(np.int64), clock.log_time_ns)
+    for topic in FLOATS + ("slip_state",):  # every output of a tick carries the tick's sim time
+        np.testing.assert_array_equal(run[topic].log_time_ns, clock.log_time_ns)
+    assert set(ticks.tolist()) <= set(clock.log_time_ns.tolist())
+
+
+def test_bad_commands_are_rejected_or_clamped(graph, sim):
+    proc = sim("max_torque:=30000.0")
+    send(graph, 12000.0)
+    wait_for(lambda: latest(graph, "applied_torque") == 12000.0, "applied 12000")
+    for bad in (math.nan, math.inf, -math.inf):
+        send(graph, bad)
+    send(graph, 1e12)
+    wait_for(lambda: latest(graph, "applied_torque") == 30000.0, "a huge command clamped to max_torque")
+    applied = graph.values("applied_torque")
+    assert all(math.isfinite(x) for x in applied)  # NaN and inf were never applied
+    assert set(applied[applied.index(12000.0):]) <= {12000.0, 30000.0}
+    send(graph, -1e12)
+    wait_for(lambda: latest(graph, "applied_torque") == -30000.0, "clamped to -max_torque")
+    n = len(graph.values("wheel_speed"))
+    wait_for(lambda: len(graph.values("wheel_speed")) > n + 100, "the node to keep publishing")
+    assert "rejected (not finite)" in output(proc) or proc.poll() is None
+
+
+def _set(graph, atomically: bool = False, **values):
+    from rcl_interfaces.msg import Parameter as ParamMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+
+    srv = SetParametersAtomically if atomically else SetParameters
+    request = srv.Request()
+    for name, value in values.items():
+        if isinstance(value, str):
+            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        else:
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+        request.parameters.append(ParamMsg(name=name, value=pv))
+    response = graph.call(srv, "set_parameters_atomically" if atomically else "set_parameters", request)
+    return [response.result] if atomically else response.results
+
+
+def _get(graph, name: str):
+    from rcl_interfaces.srv import GetParameters
+
+    request = GetParameters.Request(names=[name])
+    return graph.call(GetParameters, "get_parameters", request).values[0]
+
+
+def test_parameters_invalid_values_rejected_valid_ones_applied(graph, sim):
+    proc = sim()
+    (r,) = _set(graph, adhesion_force="wet")
+    assert not r.successful and "adhesion_force" in r.reason and "'wet'" in r.reason
+    (r,) = _set(graph, sliding_force=30000.0)  # above adhesion_force = 22000
+    assert not r.successful and "sliding_force" in r.reason and "30000" in r.reason
+    (r,) = _set(graph, friction_decay_velocity=-1.0)
+    assert not r.successful and "friction_decay_velocity" in r.reason and "-1.0" in r.reason
+    (r,) = _set(graph, adhesion_force=math.nan)
+    assert not r.successful and "adhesion_force" in r.reason and "nan" in r.reason
+    (r,) = _set(graph, mass=50000.0)
+    assert not r.successful and "read-only" in r.reason
+    assert _get(graph, "adhesion_force").double_value == P.adhesion_force  # nothing changed
+    assert _get(graph, "mass").double_value == P.mass
+    # a wet patch: less grip (both forces at once: one at a time, the first would break T01 <= T0)
+    (r,) = _set(graph, adhesion_force=8000.0)
+    assert not r.successful and "sliding_force" in r.reason
+    (r,) = _set(graph, atomically=True, adhesion_force=8000.0, sliding_force=5000.0)
+    assert r.successful, r.reason
+    assert _get(graph, "adhesion_force").double_value == 8000.0
+    send(graph, 12000.0)  # ~0.55 of the dry limit, > 2 r T0 = 6.7 kN·m on the wet patch
+    wait_for(lambda: 1 in graph.values("slip_state"), "slip on the wet patch")
+    assert max(graph.values("tangential_force")) <= 8000.0
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    changes = [k for k in read_bag(proc.bag).metadata if k.startswith("railgrip.set_parameters")]
+    assert len(changes) == 1  # the accepted change is in the bag, the rejected ones are not
+
+
+def test_timeout_ramps_the_torque_to_zero(graph, sim):
+    proc = sim("command_timeout:=0.2", "timeout_ramp_rate:=40000.0")
+    send(graph, 20000.0)
+    wait_for(lambda: latest(graph, "applied_torque") == 20000.0, "applied 20000")
+    wait_for(lambda: latest(graph, "applied_torque") == 0.0, "the timeout ramp to reach zero")
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0
+    assert output(proc).count("no torque_cmd for 0.2 s") == 1  # warned once
+    run = read_bag(proc.bag)
+    m = run["applied_torque"].values
+    cmd_t = run["torque_cmd"].log_time_ns[0]
+    t = run["applied_torque"].log_time_ns
+    ramp = (t > cmd_t + 200_000_000) & (m > 0) & (m < 20000.0)
+    steps = -np.diff(m)[ramp[1:] & ramp[:-1]]
+    np.testing.assert_allclose(steps, 40000.0 * 1e-3, rtol=1e-9)  # ramp rate x publish period
+    # the ramp starts command_timeout of sim time after the command (within one publish period)
+    first = t[np.argmax(ramp)]
+    assert 0.2e9 <= first - cmd_t <= 0.2e9 + 2e6
+
+
+def test_pause_and_reset(graph, sim):
+    from std_srvs.srv import SetBool, Trigger
+
+    proc = sim()
+    send(graph, 15000.0)
+    wait_for(lambda: latest(graph, "vehicle_speed") > 0.1, "the vehicle to move")
+    r = graph.call(SetBool, "pause", SetBool.Request(data=True))
+    assert r.success
+    paused_at = wait_for(lambda: (lambda c: c[-1] if c else 0)(clock_ns(graph)), "a clock")
+    n = len(graph.values("/clock"))
+    wait_for(lambda: True, "", timeout=0.5)
+    m = len(graph.values("/clock"))
+    assert m - n <= 2  # at most what was in flight
+    r = graph.call(SetBool, "pause", SetBool.Request(data=False))
+    assert r.success
+    wait_for(lambda: len(graph.values("/clock")) > m + 50, "the clock to run again")
+    ticks = np.array(clock_ns(graph))
+    assert np.all(np.diff(ticks) > 0)
+    assert ticks[m] - ticks[m - 1] <= 10_000_000  # sim time resumes where it stopped: no jump over the pause
+    assert ticks[m - 1] <= paused_at + 2_000_000
+    r = graph.call(Trigger, "reset", Trigger.Request())
+    assert r.success
+    wait_for(lambda: latest(graph, "vehicle_speed") == 0.0 and latest(graph, "applied_torque") == 0.0,
+             "the state back at rest with the torque held 0")
+    assert np.all(np.diff(clock_ns(graph)) > 0)  # sim time keeps running forward through a reset
+    assert proc.poll() is None
+
+
+def test_recorded_bag_reads_with_rosbags_and_mcap_ros2(graph, sim):
+    proc = sim()
+    sent = [3000.0, 6000.0, 9000.0, -2000.0]
+    for value in sent:
+        send(graph, value)
+        wait_for(lambda: latest(graph, "applied_torque") == value, f"applied {value}")
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    received = graph.values("wheel_speed")
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    counts: dict[str, int] = {}
+    mcap_wheel, mcap_cmd = [], []
+    with open(proc.bag, "rb") as f:
+        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == "wheel_speed":
+                mcap_wheel.append(msg.data)
+            elif channel.topic == "torque_cmd":
+                mcap_cmd.append(msg.data)
+    assert mcap_cmd == sent  # every command received, in order
+    n = counts["/clock"]
+    assert all(counts[t] == n for t in FLOATS + ("slip_state",))
+    # everything this process received was recorded, in the same order (the bag holds every period)
+    it = iter(mcap_wheel)
+    assert all(any(x == y for y in it) for x in received)
+    assert len(mcap_wheel) >= len(received) > 100
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    rcounts: dict[str, int] = {}
+    with AnyReader([proc.bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _, raw in reader.messages():
+            rcounts[conn.topic] = rcounts.get(conn.topic, 0) + 1
+            if conn.topic == "torque_cmd":
+                reader.deserialize(raw, conn.msgtype)
+    assert rcounts == counts
+
+
+def test_sigkill_leaves_a_recoverable_bag(graph, sim):
+    proc = sim()
+    send(graph, 8000.0)
+    wait_for(lambda: len(graph.values("/clock")) > 1500, "1.5 s of samples (several closed chunks)")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BagRecoveryWarning)
+        run = read_bag(proc.bag)
+    assert run.recovered and any(issubclass(w.category, BagRecoveryWarning) for w in caught)
+    t = run["/clock"].log_time_ns
+    assert len(t) >= 500 and set(np.diff(t).tolist()) == {1_000_000}
+    assert run["torque_cmd"].values.tolist() == [8000.0]
+
+
+@pytest.mark.parametrize("content, expected", [
+    ("railgrip_sim:\n  ros__parameters:\n    wheel_radius: 0.42\n", "`mass`"),
+    ("railgrip_sim:\n  ros__parameters: [1, 2\n", "not valid YAML"),
+    ("some_other_node:\n  ros__parameters:\n    mass: 1.0\n", "railgrip_sim:"),
+    (PARAMS.read_text().replace("mass: 43000.0", "mass: heavy"), "`mass`"),
+    (PARAMS.read_text().replace("sliding_force: 13200.0", "sliding_force: 30000.0"), "sliding_force"),
+    (PARAMS.read_text().replace("mass: 43000.0", "mass: 43000.0\n    adhesion_forse: 1.0"), "adhesion_forse"),
+])
+def test_broken_params_file_exits_cleanly(railgrip, tmp_path, content, expected):
+    bad = tmp_path / "broken.yaml"
+    bad.write_text(content)
+    r = railgrip("sim", "--params", bad, "--ros-args", "-p", "stop_time:=0.01")
+    assert r.returncode == 2, r.stderr
+    assert expected in r.stderr
+    assert "Traceback" not in r.stderr
+    assert len([line for line in r.stderr.splitlines() if line.startswith("railgrip sim:")]) == 1
