@@ -2,7 +2,7 @@
 
 The stored CDR bytes are published unchanged (rclpy publishes bytes as they are), in log-time order, paced by
 log time / rate against the wall clock on an absolute schedule (a late message is sent at once; nothing is
-skipped).  `--clock` publishes /clock stamped with each message's log time just before it (the bag's own
+skipped).  `--wait-for-subscribers S` holds the start until every topic has a subscriber.  `--clock` publishes /clock stamped with each message's log time just before it (the bag's own
 /clock topic, if any, is then not replayed), so nodes with use_sim_time follow the bag.  Publishers are
 reliable with a deep queue; `--delay` waits for discovery before the first message.
 """
@@ -35,6 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loop", action="store_true", help="start again at the end (until Ctrl-C)")
     parser.add_argument("--delay", type=float, default=0.5, metavar="S",
                         help="wait S seconds after creating the publishers, for discovery (default 0.5)")
+    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                        help="before playing, wait up to S seconds until every topic has a matched subscriber "
+                             "(so a recorder gets the first message too)")
     args = parser.parse_args(argv)
     if not args.rate > 0:
         print(f"railgrip play: --rate must be > 0, got {args.rate!r}", file=sys.stderr)
@@ -86,6 +89,16 @@ def main(argv: list[str] | None = None) -> int:
         sent = 0
         if stop.wait(max(args.delay, 0.0)):
             return 0
+        end = time.monotonic() + args.wait_for_subscribers
+        while args.wait_for_subscribers > 0 and not stop.is_set():
+            lonely = sorted(t for t, p in pubs.items() if p.get_subscription_count() == 0)
+            if not lonely:
+                break
+            if time.monotonic() > end:
+                print(f"railgrip play: no subscriber for {lonely} after {args.wait_for_subscribers:g} s; playing",
+                      file=sys.stderr)
+                break
+            stop.wait(0.05)
         while True:
             sent += _play_once(messages, pubs, args.rate, args.clock, stop)
             if not args.loop or stop.is_set():

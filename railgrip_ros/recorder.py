@@ -162,6 +162,7 @@ def _split_ros_args(parser: argparse.ArgumentParser, argv):
 
 def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_period: float):
     """The recording node (built lazily so this module imports without rclpy)."""
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
@@ -175,7 +176,10 @@ def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_
             self._subs: dict[str, object] = {}
             self._skipped: set[str] = set()
             self._discover()
-            self.create_timer(discover_period, self._discover)
+            # a steady clock: with use_sim_time the node's clock stands still until /clock flows
+            self.create_timer(discover_period, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.get_logger().info(f"recording to {sink.writer.path}: "
+                                   f"{', '.join(self._wanted) if self._wanted else 'all topics'}")
 
         def _discover(self) -> None:
             for topic, types in self.get_topic_names_and_types():
@@ -190,6 +194,8 @@ def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_
                     continue
                 msgtype = types[0]
                 infos = self.get_publishers_info_by_topic(topic)
+                if not infos:  # only subscribers so far: wait for a publisher, whose QoS we must match
+                    continue
                 qos = [i.qos_profile for i in infos]
                 try:
                     cls = message_class(msgtype)
