@@ -154,12 +154,13 @@ def summary(scenario: Scenario, bag: str) -> list[str]:
         worst = int(np.argmax(err))
         lines.append(f"command lag: applied torque = the profile's mean over the period before each sample "
                      f"(lag {period * 500:.2f} ms); worst deviation {err[worst]:.1f} N·m at t = {t[worst]:.3f} s, "
-                     f"{int(np.count_nonzero(err > 1e-6 * max(1.0, float(np.max(np.abs(expected))))))} samples off")
+                     f"{int(np.count_nonzero(err > 1.0))} of {len(t)} samples off by more than 1 N·m "
+                     f"(commands later than their period)")
     diag = run.topics.get("/diagnostics")
     if diag is not None and len(diag.values):
         values = {kv["key"]: kv["value"] for kv in diag.values[-1]["status"][0]["values"]}
-        lines.append(f"loop: {values.get('overruns', '?')} overruns, period p99 {values.get('loop_period_p99_ms', '?')} ms"
-                     f" (last second)")
+        lines.append(f"loop: {values.get('overruns', '?')} overruns in the run (ticks started > 1 period late); "
+                     f"period p99 {values.get('loop_period_p99_ms', '?')} ms in its last second")
     return lines
 
 
