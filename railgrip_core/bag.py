@@ -73,10 +73,17 @@ class BagRun:
     recovered: bool
 
     def __getitem__(self, topic: str) -> TopicSeries:
-        try:
+        """The series of `topic`.  A relative name (`wheel_speed`) finds the one fully qualified topic it names
+        (`/wheel_speed`, or `/ws1/wheel_speed` if that is the only wheelset), as a node in a namespace would."""
+        if topic in self.topics:
             return self.topics[topic]
-        except KeyError:
-            raise KeyError(f"{self.path}: no topic {topic!r}; topics present: {sorted(self.topics)}") from None
+        if not topic.startswith("/"):
+            matches = [name for name in self.topics if name.rsplit("/", 1)[-1] == topic]
+            if len(matches) == 1:
+                return self.topics[matches[0]]
+            if matches:
+                raise KeyError(f"{self.path}: topic {topic!r} is ambiguous: {sorted(matches)}; give the full name")
+        raise KeyError(f"{self.path}: no topic {topic!r}; topics present: {sorted(self.topics)}")
 
 
 # --- scanning ---------------------------------------------------------------------------------------

@@ -1,7 +1,8 @@
 """What a railgrip bag holds, written the same way by the live node and the batch command.
 
 Per publish period, at its end time (log_time = sim time [ns]): the six state topics of
-`railgrip_core.topics.STATE_TOPICS` and `/clock`.  Commands received go on `torque_cmd` at the sim time they
+`railgrip_core.topics.STATE_TOPICS` and `/clock`, under their fully qualified names as rosbag2 stores them
+(`/wheel_speed`, or `/ws1/wheel_speed` for a node in namespace `/ws1`).  Commands received go on `torque_cmd` at the sim time they
 arrived.  Provenance (parameters, scenario, railgrip version) goes into an MCAP metadata record `railgrip`.
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import json
 import platform
+from functools import lru_cache
 from typing import Any, Mapping
 
 from . import __version__, cdr
@@ -19,33 +21,47 @@ from .topics import ALL_TOPICS, CLOCK_TOPIC, STATE_TOPICS
 PROVENANCE = "railgrip"  # name of the metadata record
 
 
-def open_topics(writer: Ros2BagWriter, with_diagnostics: bool = False) -> None:
+@lru_cache(maxsize=64)
+def qualified(topic: str, namespace: str = "/") -> str:
+    """The fully qualified name of a topic, as rosbag2 stores it: `wheel_speed` in `/ws1` is `/ws1/wheel_speed`;
+    absolute names (`/clock`) stay as they are."""
+    if topic.startswith("/"):
+        return topic
+    return namespace.rstrip("/") + "/" + topic
+
+
+@lru_cache(maxsize=64)
+def _state_layout(namespace: str) -> tuple[tuple[str, bool, int], ...]:
+    """(qualified topic, is UInt8, index of the value in a sample tuple) for every state topic."""
+    order = ("wheel_speed", "vehicle_speed", "tangential_force", "slip_velocity", "slipped", "applied_torque")
+    return tuple((qualified(topic, namespace), msgtype == "std_msgs/msg/UInt8", order.index(field))
+                 for topic, (msgtype, field) in STATE_TOPICS.items())
+
+
+def open_topics(writer: Ros2BagWriter, with_diagnostics: bool = False, namespace: str = "/") -> None:
     """Declare every railgrip topic on a writer (the command topic too, so replay finds it)."""
     for topic, msgtype in ALL_TOPICS.items():
         if with_diagnostics or topic != "/diagnostics":
-            writer.add_topic(topic, msgtype)
+            writer.add_topic(qualified(topic, namespace), msgtype)
 
 
 def write_sample(writer: Ros2BagWriter, time_ns: int, wheel_speed: float, vehicle_speed: float,
-                 tangential_force: float, slip_velocity: float, slipped: int, applied_torque: float) -> None:
+                 tangential_force: float, slip_velocity: float, slipped: int, applied_torque: float,
+                 namespace: str = "/") -> None:
     """One publish period's outputs, all stamped with the period's end time [ns]."""
-    values = {"wheel_speed": wheel_speed, "vehicle_speed": vehicle_speed, "tangential_force": tangential_force,
-              "slip_velocity": slip_velocity, "slipped": slipped, "applied_torque": applied_torque}
-    for topic, (msgtype, field) in STATE_TOPICS.items():
-        if msgtype == "std_msgs/msg/UInt8":
-            data = cdr.encode_uint8(int(values[field]))
-        else:
-            data = cdr.encode_float64(float(values[field]))
-        writer.write(topic, time_ns, data)
+    values = (wheel_speed, vehicle_speed, tangential_force, slip_velocity, slipped, applied_torque)
+    for topic, is_uint8, index in _state_layout(namespace):
+        value = values[index]
+        writer.write(topic, time_ns, cdr.encode_uint8(int(value)) if is_uint8 else cdr.encode_float64(float(value)))
     writer.write(CLOCK_TOPIC, time_ns, cdr.encode_clock(time_ns))
 
 
-def write_samples(writer: Ros2BagWriter, samples) -> None:
+def write_samples(writer: Ros2BagWriter, samples, namespace: str = "/") -> None:
     """Every sample of a `Samples` block, in time order."""
     for k in range(len(samples)):
         write_sample(writer, int(samples.time_ns[k]), float(samples.wheel_speed[k]), float(samples.vehicle_speed[k]),
                      float(samples.tangential_force[k]), float(samples.slip_velocity[k]), int(samples.slipped[k]),
-                     float(samples.applied_torque[k]))
+                     float(samples.applied_torque[k]), namespace)
 
 
 def provenance(params: ModelParams, *, physics_rate: float, publish_rate: float, source: str,

@@ -37,8 +37,9 @@ class BagSink:
     """A `Ros2BagWriter` fed through an unbounded queue by a thread of its own, so hot loops never wait on
     compression or disk and nothing is dropped.  `close()` drains the queue and finishes the file."""
 
-    def __init__(self, writer: Ros2BagWriter, on_error: Callable[[str], None] | None = None):
+    def __init__(self, writer: Ros2BagWriter, on_error: Callable[[str], None] | None = None, namespace: str = "/"):
         self.writer = writer
+        self.namespace = namespace  # of the node whose samples this records (fully qualified names in the bag)
         self.errors = 0
         self._on_error = on_error or (lambda text: print(text, file=sys.stderr))
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -72,7 +73,7 @@ class BagSink:
                 if kind == 0:
                     w.write(item[1], item[2], item[3])
                 elif kind == 1:
-                    write_sample(w, *item[1:])
+                    write_sample(w, *item[1:], namespace=self.namespace)
                 else:
                     w.add_metadata(item[1], item[2])
             except Exception as err:  # a bad message must not stop the recording of the others

@@ -47,7 +47,7 @@ from railgrip_core import __version__, cdr
 from railgrip_core.errors import ParameterError, RailgripError
 from railgrip_core.mcap_writer import Ros2BagWriter
 from railgrip_core.params import FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, REQUIRED_FIELDS, UNITS, params_from_mapping
-from railgrip_core.recording import PROVENANCE, open_topics, provenance
+from railgrip_core.recording import PROVENANCE, open_topics, provenance, qualified
 from railgrip_core.solver import Simulator, State, check_state, steps_per_sample
 from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, STATE_TOPICS)
 
@@ -145,6 +145,7 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.sink: BagSink | None = None
+        self._command_name = qualified(COMMAND_TOPIC, self.get_namespace())  # as the bag stores it
         if s["record_path"]:
             self.sink = self._open_bag(s["record_path"], params)
         self._thread = threading.Thread(target=self._loop, name="railgrip-loop", daemon=True)
@@ -240,7 +241,7 @@ class SimNode(Node):
         with self._cond:
             t_ns = self.sim.time_ns
             if self.sink is not None:
-                self.sink.message(COMMAND_TOPIC, t_ns, cdr.encode_float64(value))
+                self.sink.message(self._command_name, t_ns, cdr.encode_float64(value))
             self._cmd_seq += 1
             valid = math.isfinite(value)
             clamped = min(max(value, -limit), limit) if valid else value
@@ -454,7 +455,7 @@ class SimNode(Node):
             parent = os.path.dirname(os.path.abspath(path))
             os.makedirs(parent, exist_ok=True)
             writer = Ros2BagWriter(path)
-            open_topics(writer, with_diagnostics=True)
+            open_topics(writer, with_diagnostics=True, namespace=self.get_namespace())
         except (OSError, RailgripError) as err:
             raise StartupError(f"record_path {path!r}: cannot write ({err})") from None
         s = self.settings
@@ -472,7 +473,7 @@ class SimNode(Node):
         writer.add_metadata(PROVENANCE, provenance(params, physics_rate=s["physics_rate"],
                                                    publish_rate=s["publish_rate"], source=f"{NODE_NAME} node",
                                                    scenario=scenario, extra=extra))
-        sink = BagSink(writer, on_error=lambda text: self.get_logger().error(text))
+        sink = BagSink(writer, on_error=lambda text: self.get_logger().error(text), namespace=self.get_namespace())
         self.get_logger().info(f"recording to {path}")
         return sink
 

@@ -80,7 +80,7 @@ def test_inspect_reports_and_json(railgrip, scenario, tmp_path):
     r = railgrip("inspect", bag, "--json")
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
-    assert rep["topics"]["wheel_speed"]["count"] == 1000 and rep["duration_s"] == pytest.approx(0.999)
+    assert rep["topics"]["/wheel_speed"]["count"] == 1000 and rep["duration_s"] == pytest.approx(0.999)
     assert 0.3 < rep["onset"]["time_s"] < 0.5 and rep["vibration_intervals"]
     assert rep["thresholds"]["quasi_static_axle_Nm"] > rep["thresholds"]["paper_M0_axle_Nm"]
     assert rep["provenance"]["source"] == "railgrip simulate"

@@ -25,6 +25,11 @@ THRESHOLD = quasi_static_threshold(P)  # 21.6 kN·m at the axle
 FLOATS = ("wheel_speed", "vehicle_speed", "tangential_force", "slip_velocity", "applied_torque")
 
 
+def base_name(topic: str) -> str:
+    """`/ns/wheel_speed` -> `wheel_speed`; the global `/clock` and `/diagnostics` stay as they are."""
+    return topic if topic in ("/clock", "/diagnostics") else topic.rsplit("/", 1)[-1]
+
+
 class Graph:
     """This test's view of one sim: subscriptions and a torque_cmd publisher in the sim's own namespace, made
     fresh for the test (so nothing queued from an earlier sim can reach it) and destroyed after it."""
@@ -303,10 +308,11 @@ def test_recorded_bag_reads_with_rosbags_and_mcap_ros2(graph, sim):
     mcap_wheel, mcap_cmd = [], []
     with open(proc.bag, "rb") as f:
         for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            if channel.topic == "wheel_speed":
+            topic = base_name(channel.topic)  # the bag holds fully qualified names, /<ns>/wheel_speed
+            counts[topic] = counts.get(topic, 0) + 1
+            if topic == "wheel_speed":
                 mcap_wheel.append(msg.data)
-            elif channel.topic == "torque_cmd":
+            elif topic == "torque_cmd":
                 mcap_cmd.append(msg.data)
     assert mcap_cmd == sent  # every command received, in order
     n = counts["/clock"]
@@ -322,8 +328,8 @@ def test_recorded_bag_reads_with_rosbags_and_mcap_ros2(graph, sim):
     rcounts: dict[str, int] = {}
     with AnyReader([proc.bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn, _, raw in reader.messages():
-            rcounts[conn.topic] = rcounts.get(conn.topic, 0) + 1
-            if conn.topic == "torque_cmd":
+            rcounts[base_name(conn.topic)] = rcounts.get(base_name(conn.topic), 0) + 1
+            if base_name(conn.topic) == "torque_cmd":
                 reader.deserialize(raw, conn.msgtype)
     assert rcounts == counts
 

@@ -125,3 +125,13 @@ def test_model_params_direct_construction_validates():
         ModelParams(mass=1.0, inertia=1.0, wheel_radius=1.0, gear_ratio=1.0, wheel_load=1.0, adhesion_force=1.0,
                     sliding_force=0.5, friction_decay_velocity=1.0, creep_alpha=-1.0, creep_beta=1.0,
                     resistance_force=0.0, resistance_torque=0.0)
+
+
+def test_one_file_may_hold_model_parameters_and_every_node_setting():
+    import yaml
+
+    from railgrip_core.params import params_from_mapping, ros_parameters
+
+    model = ros_parameters(yaml.safe_load(open(PAPER)), PAPER)
+    settings = ros_parameters(yaml.safe_load(open("config/railgrip_sim.yaml")), "config/railgrip_sim.yaml")
+    assert params_from_mapping({**model, **settings}).mass == 43000.0

@@ -61,7 +61,7 @@ def write_bag(path, scenario, samples, *, commands=(), params=None, extra=None, 
         open_topics(inner)
         write_samples(inner, samples)
         for t_ns, value in commands:
-            inner.write("torque_cmd", int(t_ns), cdr.encode_float64(float(value)))
+            inner.write("/torque_cmd", int(t_ns), cdr.encode_float64(float(value)))
     with Ros2BagWriter(path) as writer:
         writer.add_metadata(PROVENANCE, provenance(
             params or scenario.params, physics_rate=scenario.physics_rate, publish_rate=scenario.publish_rate,
@@ -107,7 +107,7 @@ def test_provenance_is_exposed(made, paper):
 def test_namespaced_bag_is_read_and_the_namespace_can_be_chosen(made, tmp_path):
     path, scenario, samples = made["below_threshold"]
     two = write_bag(tmp_path / "two.mcap", scenario, samples,
-                    rename=lambda t: t if t.startswith("/") else f"/ws1/{t}")
+                    rename=lambda t: t if t in ("/clock", "/diagnostics") else f"/ws1{t}")
     run = load_run(two)
     assert run.namespace == "/ws1" and len(run) == len(samples)
     np.testing.assert_array_equal(run.tangential_force, samples.tangential_force)
@@ -355,10 +355,10 @@ def test_a_state_topic_missing_periods_mid_run_is_dropped_with_a_warning(made, t
     with Ros2BagWriter(gappy) as writer:
         open_topics(writer)
         for msg in iter_messages(path):
-            if not (msg.topic == "tangential_force" and 2_000_000_000 < msg.log_time_ns <= 2_003_000_000):
+            if not (msg.topic == "/tangential_force" and 2_000_000_000 < msg.log_time_ns <= 2_003_000_000):
                 writer.write(msg.topic, msg.log_time_ns, msg.data)
         writer.add_metadata(PROVENANCE, load_run(path).metadata[PROVENANCE])
-    with pytest.warns(testing.RunWarning, match=r"3 publish periods lack some state topic \(tangential_force\)"):
+    with pytest.warns(testing.RunWarning, match=r"3 publish periods lack some state topic \(/tangential_force\)"):
         run = load_run(gappy)
     assert len(run) == len(samples) - 3
     assert 2.001 not in np.round(run.t, 6)
