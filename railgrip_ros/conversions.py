@@ -17,6 +17,10 @@ from railgrip_core.mcap_writer import qos_profile, qos_profiles_yaml
 # Outputs at 1 kHz: reliable so a recorder on the graph loses nothing, a queue deep enough for a slow reader.
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+# Replay: a deep reliable history, so a recorder that falls behind for a moment (a Python callback per message,
+# 8000 messages/s from a reference bag at 1x) catches up instead of losing what the history overwrote.
+PLAYBACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 

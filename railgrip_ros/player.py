@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    from .conversions import STATE_QOS, install_stop_handlers, message_class
+    from .conversions import PLAYBACK_QOS, install_stop_handlers, message_class
 
     try:
         rclpy.init(args=["railgrip_play", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         for topic, msgtype in sorted({(m.topic, m.msgtype) for m in messages} |
                                      ({(CLOCK_TOPIC, CLOCK_TYPE)} if args.clock else set())):
             try:
-                pubs[topic] = node.create_publisher(message_class(msgtype), topic, STATE_QOS)
+                pubs[topic] = node.create_publisher(message_class(msgtype), topic, PLAYBACK_QOS)
             except LookupError as err:
                 print(f"railgrip play: not replaying {topic}: {err}", file=sys.stderr)
         sent = 0

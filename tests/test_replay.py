@@ -21,10 +21,10 @@ pytestmark = [needs_ros, pytest.mark.ros, pytest.mark.slow]
 
 BAG = Path(__file__).resolve().parent.parent / "bags" / "braking.mcap"  # the shortest reference run (6 s)
 WAIT = 60.0  # [s] wall: how long to wait for a process before the test fails (never a pass/fail timing)
-# Replay speed: at 1x (8000 messages/s) on a loaded 2-core machine the Python recorder falls behind the
-# player's KEEP_LAST(100) history and messages are lost mid-run (measured: 1074 of 6000 per topic lost with a
-# benchmark running alongside); the round trip is exact at this speed.
-RATE = 0.25
+# Replay at full speed (8000 messages/s): the player's deep reliable history (conversions.PLAYBACK_QOS) lets the
+# Python recorder fall behind for a moment without losing anything (with KEEP_LAST(100) it lost 1074 of 6000
+# messages per topic on a loaded machine).
+RATE = 1.0
 SETTLE = 2.0  # [s] wall: for the recorder to take the last messages in flight after the player is done
 
 
