@@ -72,6 +72,16 @@ class BagRun:
     metadata: dict[str, dict[str, str]]
     recovered: bool
 
+    def __contains__(self, topic: str) -> bool:
+        return self.find(topic) is not None
+
+    def find(self, topic: str) -> TopicSeries | None:
+        """Like `run[topic]`, but None where the topic is absent or ambiguous."""
+        try:
+            return self[topic]
+        except KeyError:
+            return None
+
     def __getitem__(self, topic: str) -> TopicSeries:
         """The series of `topic`.  A relative name (`wheel_speed`) finds the one fully qualified topic it names
         (`/wheel_speed`, or `/ws1/wheel_speed` if that is the only wheelset), as a node in a namespace would."""

@@ -21,15 +21,13 @@ from railgrip_core.recording import PROVENANCE, params_from_provenance
 
 
 def find_topic(run, name: str):
-    """The series of railgrip topic `name` in a bag: as the node writes it (`wheel_speed`), absolute as
-    `railgrip record` writes it (`/wheel_speed`), or namespaced (`/ws1/wheel_speed`); None if absent."""
-    for key in (name, "/" + name):
-        if key in run.topics:
-            return run.topics[key]
-    for key, series in sorted(run.topics.items()):
-        if key.rsplit("/", 1)[-1] == name:
-            return series
-    return None
+    """The series of railgrip topic `name` in a bag, whatever its namespace (`/wheel_speed`, `/ws1/wheel_speed`,
+    or relative in older bags); of several wheelsets the first by name; None if absent."""
+    found = run.find(name)
+    if found is None:
+        matches = sorted(key for key in run.topics if key.rsplit("/", 1)[-1] == name)
+        found = run.topics[matches[0]] if matches else None
+    return found
 
 
 def report(path: str) -> dict:

@@ -144,7 +144,7 @@ def summary(scenario: Scenario, bag: str) -> list[str]:
     samples = SimpleNamespace(t=t, slipped=run["slip_state"].values, applied_torque=run["applied_torque"].values,
                               tangential_force=run["tangential_force"].values)
     lines = [f"{len(t)} samples recorded, sim time {t[-1] if len(t) else 0.0:.3f} s; "
-             f"{len(run['torque_cmd'].t) if 'torque_cmd' in run.topics else 0} commands"]
+             f"{len(run['torque_cmd'].t) if 'torque_cmd' in run else 0} commands"]
     lines += summary_lines(scenario, samples)
     if len(t):
         period = 1.0 / scenario.publish_rate
