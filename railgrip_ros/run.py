@@ -6,11 +6,13 @@ sim through a temporary params file; the sim records itself to BAG (lossless), h
 driver's first command, stops at the scenario's duration and finishes the bag.  Then the onset summary is
 printed (onset time and torque, vibration intervals, the paper's M0 and the quasi-static threshold).
 
-Real time by default (driver answering /clock, sim paced at real_time_factor 1).  `--fast`: the sim runs in
-lock-step at real_time_factor 0: it queues commands, holds the k-th over the k-th period and waits while none
-is queued, and the driver keeps `--lookahead` periods ahead of /clock, so the sim cannot run ahead; the recorded applied_torque then equals the driver's period mean, i.e. the profile P/2 = half
-a publish period earlier (checked and printed as "command lag").  In real time the same holds unless a command
-is later than one period (DDS hiccup, overrun): the check prints the worst deviation either way.
+Both modes run the sim in lock-step: it queues the driver's commands and holds the k-th over the k-th publish
+period, and the driver keeps `--lookahead` periods of the profile ahead of /clock.  So the recorded
+applied_torque equals the driver's period mean, i.e. the profile P/2 = half a publish period earlier (checked
+and printed as "command lag"), whatever the load of the machine.  Real time (default): the sim is paced at
+real_time_factor 1; should the driver ever fall behind, the sim waits for it (and re-anchors its schedule)
+rather than run on with a stale torque.  `--fast`: real_time_factor 0, as fast as the two processes go.
+A controller of your own is not in lock-step: run `railgrip sim` and publish `torque_cmd` (README).
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ def params_document(scenario: Scenario, bag: str, *, fast: bool, scenario_file: 
         "initial_vehicle_speed": float(init.vehicle_speed), "initial_wheel_speed": float(init.wheel_speed),
         "initial_tangential_force": float(init.tangential_force),
         "record_path": bag, "stop_time": float(scenario.duration),
-        "real_time_factor": 0.0 if fast else 1.0, "lockstep": bool(fast), "wait_for_command": True,
+        "real_time_factor": 0.0 if fast else 1.0, "lockstep": True, "wait_for_command": True,
         "scenario_file": scenario_file, "realtime_priority": int(realtime_priority),
     })
     return {NODE_NAME: {"ros__parameters": values}}
@@ -74,8 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
                         help="SCHED_FIFO priority for the sim's loop thread in real time (0 = off)")
     parser.add_argument("--lookahead", type=int, default=20, metavar="N",
-                        help="--fast: periods of commands the driver keeps ahead of /clock (default 20; 0 = one "
-                             "DDS round trip per period)")
+                        help="periods of commands the driver keeps ahead of /clock (default 20; 0 = one DDS round "
+                             "trip per period)")
     parser.add_argument("--log-level", default="warn", help="ROS log level of the two nodes (default warn)")
     args = parser.parse_args(argv)
     from railgrip_core.batch import parse_set  # the same NAME=VALUE rules as `railgrip simulate`
@@ -97,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"railgrip run: {scenario.duration:g} s of {args.scenario} ({mode}) -> {out}", flush=True)
         start = time.monotonic()
         sim = subprocess.Popen(_railgrip("sim", "--ros-args", "--params-file", str(params_file), *log[1:]))
-        ahead = ["--lookahead", str(args.lookahead)] if args.fast else []
+        ahead = ["--lookahead", str(args.lookahead)]
         driver = subprocess.Popen(_railgrip("drive", args.scenario, "--use-sim-time", *ahead, *log))
         interrupted = False
         try:

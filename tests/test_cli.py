@@ -71,6 +71,10 @@ def test_run_real_time_records_the_whole_scenario(railgrip, scenario, tmp_path):
     assert len(run["/clock"].t) == 1000 and run["/clock"].t[-1] == pytest.approx(1.0)
     assert run["torque_cmd"].values.max() > 30000.0  # the driver's profile reached the sim
     assert "onset of friction slip" in r.stdout
+    # lock-step in real time too: every period got its own command, however loaded the machine
+    assert "0 of 1000 samples off by more than 1 N·m" in r.stdout, r.stdout
+    settings = json.loads(run.metadata["railgrip"]["settings"])
+    assert settings["real_time_factor"] == 1.0 and settings["lockstep"] is True
 
 
 def test_inspect_reports_and_json(railgrip, scenario, tmp_path):
@@ -128,11 +132,12 @@ def test_play_republishes_and_record_captures_it(railgrip, start_railgrip, scena
     np.testing.assert_array_equal(got, original["wheel_speed"].values)
     np.testing.assert_array_equal(copy["/slip_state"].values, original["slip_state"].values)
     # --use-sim-time: the recorder stamps with the latest /clock it has taken, which play published from the
-    # bag's log times: sim time (about 1 s, not ~1.8e18 ns of wall time), near the original stamps (receipt
-    # order between /clock and data is the executor's, so not exact)
+    # bag's log times: sim time (within the bag's 1 s, not ~1.8e18 ns of wall time), in receipt order.  How far a
+    # stamp trails the original is the recorder's backlog: play keeps a deep reliable history so a recorder
+    # that falls behind loses nothing (test_replay.py), and catches up later, so no closeness is asserted.
     lt = copy["/wheel_speed"].log_time_ns
-    assert lt.max() <= original["wheel_speed"].log_time_ns[-1]
-    assert np.all(np.abs(lt - original["wheel_speed"].log_time_ns) <= 200_000_000)
+    assert 0 <= lt.min() and lt.max() <= original["wheel_speed"].log_time_ns[-1]
+    assert np.all(np.diff(lt) >= 0)
 
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
