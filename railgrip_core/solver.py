@@ -377,6 +377,10 @@ def _general_step(state: State, torque: float, p: ModelParams, dt: float) -> tup
     exactly, so no result depends on dt through the slip.
     Coulomb friction (T01 = T0): the contact slides with T = +-T0 and a finite v_ss, implicit over the rest.
     """
+    if state == REST and torque <= p.resistance_torque:
+        # Nothing can move: the wheel is held (by M_opr, or by a brake), so the contact stays unloaded.  Exact,
+        # and it spares a standing node the breakpoint search below.
+        return REST, StepResult(0.0, 0.0, dt * max(torque, 0.0), 0.0, 0, -1.0)
     t0, t01 = p.adhesion_force, p.sliding_force
     slip = wheel_impulse = vehicle_impulse = 0.0
     events, first_fraction, end_velocity = 0, -1.0, 0.0

@@ -186,7 +186,7 @@ def test_rest_stays_rest_and_resistances_never_push():
     sim = Simulator(p, 1.0 / DT)
     s = sim.advance([0.0] * 1000 + [150.0] * 1000 + [-5000.0] * 1000, 10)  # nothing, below M_opr, a brake
     assert np.all(s.vehicle_speed == 0.0) and np.all(s.wheel_speed == 0.0)
-    assert np.max(np.abs(s.tangential_force)) < 1e-9  # N: nothing but round-off in the contact
+    assert np.all(s.tangential_force == 0.0)  # held wheel, unloaded contact: exactly
 
 
 def test_start_from_rest_moves_forward():
