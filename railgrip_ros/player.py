@@ -103,6 +103,11 @@ def main(argv: list[str] | None = None) -> int:
             sent += _play_once(messages, pubs, args.rate, args.clock, stop)
             if not args.loop or stop.is_set():
                 break
+        # Reliable delivery finishes after the last publish: let every subscriber acknowledge before the
+        # publishers go (a recorder that lags would otherwise lose the tail of the bag).
+        from rclpy.duration import Duration
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=5.0))
         print(f"railgrip play: {sent} messages published", file=sys.stderr)
         return 0
     finally:

@@ -145,12 +145,29 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        _drain(executor, node)
         node.destroy_node()
         sink.close()
         rclpy.try_shutdown()
     counts = writer.message_counts
     print(f"railgrip record: wrote {args.out}: {sum(counts.values())} messages on {len(counts)} topics")
     return 0
+
+
+def _drain(executor, node, quiet_s: float = 0.1, limit_s: float = 2.0) -> None:
+    """At a stop, take what DDS has already delivered (a recorder that lagged has a backlog) until nothing came
+    for `quiet_s`, at most `limit_s` [s wall]: Ctrl-C after a publisher is done loses nothing it sent."""
+    end = time.monotonic() + limit_s
+    last, quiet_since = node.received, time.monotonic()
+    while time.monotonic() < end:
+        try:
+            executor.spin_once(timeout_sec=0.01)
+        except Exception:  # shutting down: nothing more to take
+            return
+        if node.received != last:
+            last, quiet_since = node.received, time.monotonic()
+        elif time.monotonic() - quiet_since >= quiet_s:
+            return
 
 
 def _split_ros_args(parser: argparse.ArgumentParser, argv):
@@ -176,6 +193,7 @@ def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_
             self._wanted = [t if t.startswith("/") else "/" + t for t in topics]
             self._subs: dict[str, object] = {}
             self._skipped: set[str] = set()
+            self.received = 0  # messages taken from DDS (for draining at the stop)
             self._discover()
             # a steady clock: with use_sim_time the node's clock stands still until /clock flows
             self.create_timer(discover_period, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -226,6 +244,7 @@ def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_
                         warned.append(1)
                         self.get_logger().warning(f"{topic}: stored unnormalised bytes ({err})")
                 sink.message(topic, max(stamp, 0), payload)
+                self.received += 1
             return receive
 
     return _Recorder()
