@@ -68,7 +68,7 @@ def replayed(tmp_path_factory, ros_env, ros_node):
         record = start("record", "record", "--out", out, "--discover", "0.2", *topics)
         wait_for(lambda: all(f"recording {t} " in output(record) for t in topics),
                  "the recorder to subscribe to every topic of the bag", timeout=WAIT)
-        play = start("play", "play", BAG, "--delay", "3", "--rate", str(RATE))
+        play = start("play", "play", BAG, "--delay", "3", "--wait-for-subscribers", "30", "--rate", str(RATE))
         try:
             play.wait(WAIT)
         except subprocess.TimeoutExpired:
