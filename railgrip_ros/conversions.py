@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib
 import math
 import signal
+import sys
 import threading
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -74,6 +75,23 @@ def install_stop_handlers() -> threading.Event:
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     return stop
+
+
+def start_ros(prog: str, args: list[str]) -> threading.Event | None:
+    """rclpy.init without rclpy's signal handlers, then ours (see install_stop_handlers).
+
+    Returns the stop event, or None after printing one line `<prog>: cannot start ROS: ...` on stderr (rcl
+    raises for a params file it cannot parse or bad --ros-args; the user sees the first line, no traceback).
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # RCLError
+        print(f"{prog}: cannot start ROS: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+        return None
+    return install_stop_handlers()
 
 
 def finite_number(value) -> bool:

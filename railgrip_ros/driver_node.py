@@ -57,16 +57,12 @@ def main(argv: list[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    from .conversions import install_stop_handlers
+    from .conversions import start_ros
 
-    try:
-        rclpy.init(args=["railgrip_drive", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as err:
-        print(f"railgrip drive: cannot start ROS: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+    stop = start_ros("railgrip drive", ["railgrip_drive", *ros_args])
+    if stop is None:
         return 2
-    stop = install_stop_handlers()
     node = DriverNode(scenario, rate, args.use_sim_time, max(0, args.lookahead))
     executor = SingleThreadedExecutor()
     executor.add_node(node)

@@ -67,16 +67,12 @@ def main(argv: list[str] | None = None) -> int:
 
     import rclpy
     from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
 
-    from .conversions import PLAYBACK_QOS, install_stop_handlers, message_class
+    from .conversions import PLAYBACK_QOS, message_class, start_ros
 
-    try:
-        rclpy.init(args=["railgrip_play", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as err:
-        print(f"railgrip play: cannot start ROS: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+    stop = start_ros("railgrip play", ["railgrip_play", *ros_args])
+    if stop is None:
         return 2
-    stop = install_stop_handlers()
     node = Node("railgrip_play")
     pubs = {}
     try:

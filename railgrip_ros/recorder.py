@@ -116,16 +116,12 @@ def main(argv: list[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    from .conversions import install_stop_handlers
+    from .conversions import start_ros
 
-    try:
-        rclpy.init(args=["railgrip_record", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as err:  # rclpy raises RCLError for bad --ros-args
-        print(f"railgrip record: cannot start ROS: {err}", file=sys.stderr)
+    stop = start_ros("railgrip record", ["railgrip_record", *ros_args])
+    if stop is None:
         return 2
-    stop = install_stop_handlers()
     try:
         writer = Ros2BagWriter(args.out)
     except (OSError, RailgripError) as err:

@@ -542,18 +542,14 @@ def _reject(reason: str) -> SetParametersResult:
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C, SIGTERM or stop_time; 2 on a start-up error (one line on stderr)."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    from .conversions import install_stop_handlers
+    from .conversions import start_ros
 
     # A waking loop thread waits for the GIL at most this long while another thread runs Python (default 5 ms).
     sys.setswitchinterval(0.0005)
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as err:  # RCLError: a params file rcl cannot parse, bad --ros-args
-        print(f"railgrip sim: cannot start ROS: {str(err).strip().splitlines()[0]}", file=sys.stderr)
+    stop = start_ros("railgrip sim", args if args is not None else sys.argv)
+    if stop is None:
         return 2
-    stop = install_stop_handlers()
     node = None
     try:
         try:
