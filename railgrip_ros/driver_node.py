@@ -26,15 +26,13 @@ from railgrip_core.errors import RailgripError
 from railgrip_core.scenario import load_scenario
 from railgrip_core.topics import CLOCK_TOPIC, COMMAND_TOPIC
 
+from . import split_ros_args
+
 _CLOCK = struct.Struct("<iI")
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="railgrip drive", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("scenario", help="scenario YAML file (its torque table and duration are used)")

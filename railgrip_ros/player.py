@@ -19,13 +19,11 @@ from railgrip_core.bag import BagRecoveryWarning, iter_messages
 from railgrip_core.errors import BagError
 from railgrip_core.topics import CLOCK_TOPIC, CLOCK_TYPE
 
+from . import split_ros_args
+
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="railgrip play", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bag", help="bag file (.mcap) or a rosbag2 directory holding one")

@@ -28,6 +28,8 @@ from railgrip_core.errors import RailgripError
 from railgrip_core.mcap_writer import Ros2BagWriter
 from railgrip_core.recording import write_sample
 
+from . import split_ros_args
+
 _FLOAT64 = "std_msgs/msg/Float64"
 _UINT8 = "std_msgs/msg/UInt8"
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
@@ -112,7 +114,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="look for new topics every S seconds [s] (default 0.5)")
     parser.add_argument("--duration", type=float, default=0.0, metavar="S",
                         help="stop after S seconds of wall time (default: until Ctrl-C)")
-    args, ros_args = _split_ros_args(parser, argv)
+    own, ros_args = split_ros_args(argv)
+    args = parser.parse_args(own)
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -164,14 +167,6 @@ def _drain(executor, node, quiet_s: float = 0.1, limit_s: float = 2.0) -> None:
             last, quiet_since = node.received, time.monotonic()
         elif time.monotonic() - quiet_since >= quiet_s:
             return
-
-
-def _split_ros_args(parser: argparse.ArgumentParser, argv):
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        return parser.parse_args(argv[:i]), argv[i:]
-    return parser.parse_args(argv), []
 
 
 def RecorderNode(sink: BagSink, topics: list[str], use_sim_time: bool, discover_period: float):
