@@ -55,8 +55,12 @@ def offered_qos_yaml(qos_list) -> str:
     return qos_profiles_yaml(profiles) if profiles else qos_profiles_yaml([qos_profile()])
 
 
-def subscription_qos(qos_list, depth: int = 1000) -> QoSProfile:
-    """A QoS that matches every given publisher: reliable only if all offer it, transient-local likewise."""
+def subscription_qos(qos_list, depth: int = 10000) -> QoSProfile:
+    """A QoS that matches every given publisher: reliable only if all offer it, transient-local likewise.
+
+    The history is deep (10 s of a 1 kHz topic) because a Python recorder takes ~8000 callbacks/s from a
+    reference bag replayed at 1x and falls behind for a while on a loaded machine; a reader whose history
+    overflows drops messages (measured: 62 of 6000 per topic with depth 1000 during a full test run)."""
     reliable = bool(qos_list) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in qos_list)
     latched = bool(qos_list) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in qos_list)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,

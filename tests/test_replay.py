@@ -21,10 +21,12 @@ pytestmark = [needs_ros, pytest.mark.ros, pytest.mark.slow]
 
 BAG = Path(__file__).resolve().parent.parent / "bags" / "braking.mcap"  # the shortest reference run (6 s)
 WAIT = 60.0  # [s] wall: how long to wait for a process before the test fails (never a pass/fail timing)
-# Replay at full speed (8000 messages/s): the player's deep reliable history (conversions.PLAYBACK_QOS) lets the
-# Python recorder fall behind for a moment without losing anything (with KEEP_LAST(100) it lost 1074 of 6000
-# messages per topic on a loaded machine).
-RATE = 1.0
+# Replay speed.  At 1x (8000 messages/s) the round trip is exact on a quiet machine (5 of 5 runs), but a
+# Python recorder takes one executor callback per message and is near its limit there; with other load on the
+# 2 cores it fell behind far enough to lose messages once in six runs even with deep histories on both sides
+# (conversions.PLAYBACK_QOS, subscription_qos).  This test is about bytes, counts and order, so it plays at
+# half speed.
+RATE = 0.5
 SETTLE = 2.0  # [s] wall: for the recorder to take the last messages in flight after the player is done
 
 
