@@ -281,7 +281,9 @@ def test_pause_and_reset(graph, sim):
     wait_for(lambda: len(graph.values("/clock")) > m + 50, "the clock to run again")
     ticks = np.array(clock_ns(graph))
     assert np.all(np.diff(ticks) > 0)
-    assert ticks[m] - ticks[m - 1] <= 10_000_000  # sim time resumes where it stopped: no jump over the pause
+    # sim time resumes where it stopped: no jump over the 0.5 s pause (a jump would be >= 500 ms; this process
+    # may miss a few /clock messages under load, so the bound is half the pause, not one period)
+    assert ticks[m] - ticks[m - 1] < 250_000_000
     assert ticks[m - 1] <= paused_at + 2_000_000
     r = graph.call(Trigger, "reset", Trigger.Request())
     assert r.success
