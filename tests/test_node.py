@@ -7,7 +7,9 @@ that only turns a hang into a failure, never a timing into a verdict.
 from __future__ import annotations
 
 import math
+import re
 import signal
+import time
 import warnings
 
 import numpy as np
@@ -69,6 +71,19 @@ def graph(ros_node, request):
     g = Graph(ros_node, "t_" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:40])
     yield g
     g.close()
+
+
+def settled(read, quiet_s: float):
+    """A predicate for wait_for: read()'s value once it has not changed for quiet_s [s wall]."""
+    state = {"value": object(), "since": time.monotonic()}
+
+    def check():
+        value, now = read(), time.monotonic()
+        if value != state["value"]:
+            state["value"], state["since"] = value, now
+            return None
+        return value if now - state["since"] >= quiet_s else None
+    return check
 
 
 def send(graph, value: float) -> None:
@@ -271,20 +286,21 @@ def test_pause_and_reset(graph, sim):
     wait_for(lambda: latest(graph, "vehicle_speed") > 0.1, "the vehicle to move")
     r = graph.call(SetBool, "pause", SetBool.Request(data=True))
     assert r.success
-    paused_at = wait_for(lambda: (lambda c: c[-1] if c else 0)(clock_ns(graph)), "a clock")
-    n = len(graph.values("/clock"))
-    wait_for(lambda: True, "", timeout=0.5)
-    m = len(graph.values("/clock"))
-    assert m - n <= 2  # at most what was in flight
+    paused_ns = round(float(re.search(r"t = ([0-9.]+) s", r.message).group(1)) * 1e9)
+    # This process takes ~7000 callbacks/s from the sim and may lag it; wait until what was sent has arrived
+    # (the last /clock unchanged for 0.3 s), then judge by the values, not by when they came.
+    frozen = wait_for(settled(lambda: clock_ns(graph)[-1], 0.3), "the /clock backlog to drain")
+    assert frozen <= paused_ns + 2_000_000  # sim time stood still at the pause (a tick in flight, rounding)
+    m = len(clock_ns(graph))
     r = graph.call(SetBool, "pause", SetBool.Request(data=False))
     assert r.success
-    wait_for(lambda: len(graph.values("/clock")) > m + 50, "the clock to run again")
+    wait_for(lambda: len(clock_ns(graph)) > m + 50, "the clock to run again")
     ticks = np.array(clock_ns(graph))
     assert np.all(np.diff(ticks) > 0)
-    # sim time resumes where it stopped: no jump over the 0.5 s pause (a jump would be >= 500 ms; this process
-    # may miss a few /clock messages under load, so the bound is half the pause, not one period)
-    assert ticks[m] - ticks[m - 1] < 250_000_000
-    assert ticks[m - 1] <= paused_at + 2_000_000
+    # sim time resumes where it stopped: no jump over the pause (which lasted > 0.3 s of wall time, so a jump
+    # would be at least that; the bound leaves room for a /clock this process missed under load)
+    k = int(np.flatnonzero(ticks == frozen)[-1])
+    assert ticks[k + 1] - frozen < 250_000_000
     r = graph.call(Trigger, "reset", Trigger.Request())
     assert r.success
     wait_for(lambda: latest(graph, "vehicle_speed") == 0.0 and latest(graph, "applied_torque") == 0.0,
