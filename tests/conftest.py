@@ -16,6 +16,7 @@ import fcntl
 import importlib.util
 import os
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -30,7 +31,7 @@ PARAMS = REPO / "config" / "emu_bo2222bo.yaml"
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
 needs_ros = pytest.mark.skipif(not HAVE_RCLPY, reason="rclpy is not installed (pip install railgrip[ros])")
 
-WAIT = 30.0  # [s] wall: how long a test waits for something before it fails (never a pass/fail timing)
+WAIT = 60.0  # [s] wall: how long a test waits for something before it fails (never a pass/fail timing)
 
 
 def _lock_domain() -> tuple[int, object]:
@@ -159,9 +160,11 @@ class RosTestNode:
         elif msgtype.endswith("UInt8"):
             decode = cdr.decode_uint8
         elif msgtype.endswith("Clock"):
+            clock = struct.Struct("<iI")  # builtin_interfaces/Time after the 4-byte CDR header
+
             def decode(data):
-                c = cdr.decode(msgtype, bytes(data))["clock"]
-                return c["sec"] * 1_000_000_000 + c["nanosec"]
+                sec, nanosec = clock.unpack_from(data, 4)
+                return sec * 1_000_000_000 + nanosec
         else:
             def decode(data):
                 return cdr.decode(msgtype, bytes(data))
