@@ -24,7 +24,6 @@ import numpy as np
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from .friction import phi_scalar
 from .params import ModelParams
 
 
@@ -156,78 +155,14 @@ class _Step:
             return lo
         return lo - r_lo * (hi - lo) / (r_hi - r_lo)
 
-    def slip_velocity(self, sign: float) -> float:
-        """v_ss over the step when the contact slips in direction `sign`, with T' = sign*phi(v_ss) [m/s].
+    def coulomb_slip_velocity(self, sign: float) -> float:
+        """v_ss over the step when a Coulomb contact (T01 = T0, Fig. 3a) slides in direction `sign` [m/s].
 
-        Solves dt*u + sign*residual(sign*phi(u)) = 0 for u > 0.  The left side is negative at u = 0+ (stick
-        needed |T'| > T0) and grows without bound, so a root exists; for a contact away from the Coulomb
-        elements' kinks it is convex in u and the root is unique.
+        The end force is known, T' = sign*T0, so the slip is what (7c) leaves: dt*u = -sign*residual(sign*T0),
+        u >= 0 because stick needed |T'| > T0.  (Falling friction never gets here: its slip is the impulse of
+        `_general_step`.)
         """
-        p, dt = self.p, self.dt
-        t0, t01, v0s = p.adhesion_force, p.sliding_force, p.friction_decay_velocity
-        if t01 == t0:  # Coulomb friction (Fig. 3a): T' = sign*T0, the slip takes what is left
-            return max(0.0, -sign * self.residual(sign * t0)) / dt
-
-        if self.moving(t0) and self.moving(t01) and self.moving(-t0) and self.moving(-t01):
-            return self._slip_velocity_moving(sign)
-
-        def excess(u: float) -> float:
-            return dt * u + sign * self.residual(sign * phi_scalar(u, t0, t01, v0s))
-
-        lo, hi = 0.0, max(0.0, -sign * self.residual(sign * t01)) / dt
-        hi = hi * (1.0 + 1e-12) + 1e-300
-        while excess(hi) < 0.0:  # guards round-off in the bracket
-            hi *= 2.0
-        # Newton from the upper end of the bracket, kept inside it (bisection where Newton would leave it).
-        # excess is convex on each linear piece of the residual, so from above Newton descends monotonically.
-        u, f = hi, excess(hi)
-        for _ in range(200):
-            slope = dt + self.residual_slope(sign * phi_scalar(u, t0, t01, v0s)) * (
-                -(t0 - t01) / v0s * math.exp(-u / v0s))
-            nxt = u - f / slope if slope > 0.0 else 0.5 * (lo + hi)
-            if not lo < nxt < hi:
-                nxt = 0.5 * (lo + hi)
-            if abs(nxt - u) <= 4e-16 * u:
-                return nxt if excess(nxt) >= 0.0 else u
-            u, f = nxt, excess(nxt)
-            if f == 0.0:
-                return u
-            if f < 0.0:
-                lo = u
-            else:
-                hi = u
-        return hi
-
-    def _slip_velocity_moving(self, sign: float) -> float:
-        """slip_velocity on the piece where the residual is linear: dt*u + A*phi(u) - sign*B = 0, A, B > 0.
-
-        The left side is convex in u; Newton from the upper bound u_hi (where phi >= T01 makes it >= 0)
-        descends monotonically onto the root.
-        """
-        p, dt = self.p, self.dt
-        t0, t01, v0s = p.adhesion_force, p.sliding_force, p.friction_decay_velocity
-        a, b = self.slope, sign * self.offset
-        drop = t0 - t01
-        u = max(0.0, (b - a * t01) / dt)
-        for _ in range(100):
-            e = math.exp(-u / v0s)
-            f = dt * u + a * (t01 + drop * e) - b
-            if f <= 0.0:
-                return u
-            nxt = u - f / (dt - a * drop / v0s * e)
-            if not nxt < u:
-                return u
-            u = nxt if nxt > 0.0 else 0.5 * u
-        return u
-
-    def residual_slope(self, t_end: float) -> float:
-        """d residual / d T' at T' [m/N] (piecewise constant)."""
-        slope = self.p.creep_beta + self.theta * self.damping
-        if abs(self.Xw - self.kw * t_end) > self.wheel_bound:
-            slope += self.theta * self.dt * self.p.wheel_radius * self.kw
-        if abs(self.Xv + self.kv * t_end) > self.vehicle_bound:
-            slope += self.theta * self.dt * self.kv
-        return slope
+        return max(0.0, -sign * self.residual(sign * self.p.adhesion_force)) / self.dt
 
 
 def _onset_fraction(p: ModelParams, state: State, torque: float, dt: float) -> float:
@@ -301,7 +236,8 @@ def step(state: State, torque: float, p: ModelParams, dt: float) -> tuple[State,
     """Advance the wheelset by one physics step dt [s] under the mean axle torque over the step [N·m].
 
     A pure function of its arguments.  Guarantees: v_ss == 0.0 exactly while the contact adheres,
-    |T| <= T0 always, T = phi(v_ss) at the end of any step that slips, friction power T*v_ss >= 0,
+    |T| <= T0 always, T = phi(v_ss) while slipping (T01 = phi(inf) at an impulsive slip, T0 for Coulomb
+    sliding), friction power T*v_ss >= 0,
     a brake (torque < 0) never reverses the wheel, resistances never move a vehicle at rest.
     """
     fast = _fast_stick(state, torque, p, dt)
@@ -418,7 +354,7 @@ def _general_step(state: State, torque: float, p: ModelParams, dt: float) -> tup
         if rest <= 0.0:
             break
         sub = _Step(p, state, torque, rest, theta=1.0)
-        u = sub.slip_velocity(sign)
+        u = sub.coulomb_slip_velocity(sign)
         v, w, pv, pw = sub.speeds(sign * t0)
         state = State(v, w, sign * t0)
         slip += sign * u * rest
