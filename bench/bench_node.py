@@ -96,19 +96,17 @@ def main() -> int:
     arrivals: list[int] = []
     diags: list[dict] = []
 
-    def on_applied(data):
-        now = time.monotonic_ns()
-        value = cdr.decode_float64(data)
-        with lock:
-            if value in sent and value not in sim_lat:
-                sim_lat[value] = now - sent[value]
+    def first_arrival(latencies: dict[float, int]):
+        """A callback that keeps, per probe value, the time from its send to its first arrival [ns]."""
+        def on_message(data):
+            now = time.monotonic_ns()
+            value = cdr.decode_float64(data)
+            with lock:
+                if value in sent and value not in latencies:
+                    latencies[value] = now - sent[value]
+        return on_message
 
-    def on_echo(data):
-        now = time.monotonic_ns()
-        value = cdr.decode_float64(data)
-        with lock:
-            if value in sent and value not in echo_lat:
-                echo_lat[value] = now - sent[value]
+    on_applied, on_echo = first_arrival(sim_lat), first_arrival(echo_lat)
 
     def on_clock(data):
         arrivals.append(time.monotonic_ns())

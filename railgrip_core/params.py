@@ -55,16 +55,6 @@ class ModelParams:
     def as_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-    @property
-    def adhesion_coefficient(self) -> float:
-        """mu0 = T0 / Q [-]."""
-        return self.adhesion_force / self.wheel_load
-
-    @property
-    def sliding_coefficient(self) -> float:
-        """mu1 = T01 / Q [-]."""
-        return self.sliding_force / self.wheel_load
-
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(ModelParams))
 REQUIRED_FIELDS: tuple[str, ...] = tuple(
@@ -220,8 +210,3 @@ def load_params_file(path: str | Path, overrides: Mapping[str, Any] | None = Non
         values = {**values, **overrides}
     return params_from_mapping(values, str(path))
 
-
-def node_settings_from_file(path: str | Path) -> dict[str, Any]:
-    """The node settings (not model parameters) present in a params file."""
-    doc = yaml.safe_load(Path(path).read_text())
-    return {k: v for k, v in ros_parameters(doc, str(path)).items() if k in NODE_SETTINGS}

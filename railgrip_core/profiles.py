@@ -69,7 +69,3 @@ class TorqueProfile:
         """Mean torque over each physics step [k*dt, (k+1)*dt), k = first_step ... [N·m]."""
         edges = (np.arange(first_step, first_step + n_steps + 1, dtype=float)) * dt
         return np.diff(self.integral(edges)) / dt
-
-    @property
-    def peak(self) -> float:
-        return max(self.torques, key=abs)
