@@ -1,11 +1,12 @@
 """The anti-slip controller in the live loop: `railgrip run` with a scenario that names a controller starts the
 antislip node between driver and sim, all three in lock-step over DDS; the run finishes, every axle gets one
-command per period, and the bag re-simulates bit for bit from the commands the sim received.
+command per period, the bag re-simulates bit for bit from the commands the sim received, and it equals the
+in-process closed loop of `railgrip simulate` bit for bit (commands, wheel speeds, forces).
 
-Not asserted, because it does not hold every time (about 14 of 25 runs here): that those commands equal the
-in-process closed loop of `railgrip simulate`.  When they differ, the controller saw other measurements from
-the first periods on; the suspect is the antislip node's pairing of the k-th message of each sensor topic with
-the k-th /clock (railgrip_core.control.online), which a message delivered late at the start would shift."""
+That last check failed in about 1 run in 3 on a loaded machine until the antislip node's initial commands
+waited for the driver's first demand (railgrip_core.control.online): a driver that matched after the sim had
+started sent period 5's demand first, and the controller counted it as period 0's.  A driver started 5 s late
+reproduced it every time; with the wait, 2 of 2 such runs and every run since are bit for bit."""
 
 from __future__ import annotations
 
@@ -65,3 +66,14 @@ def test_a_live_closed_loop_runs_in_lock_step_and_resimulates_from_its_commands(
         assert np.all(commands <= 16000.0 + 1e-9), "a controller never asks for more than the driver's demand"
         assert np.any(commands[: len(run)] < 16000.0 - 1.0), "and it does cut on the patch"
     assert assert_matches_resimulation(run) == "commands"
+    batch_bag = tmp_path / "batch.mcap"
+    done = subprocess.run(railgrip_cmd("simulate", path, "--out", batch_bag), capture_output=True, text=True,
+                          timeout=120, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    batch = load_run(batch_bag)
+    assert len(batch) == len(run)
+    for k in (1, 2):
+        live_axle, batch_axle = run.axle(k), batch.axle(k)
+        for signal in ("applied_torque", "wheel_speed", "tangential_force", "slip_velocity"):
+            np.testing.assert_array_equal(getattr(live_axle, signal), getattr(batch_axle, signal),
+                                          err_msg=f"axle {k} {signal}: live lock-step != batch closed loop")

@@ -102,6 +102,26 @@ def test_online_waits_for_the_periods_demand():
     assert [t for t, _ in loop.pop_commands()] == [10_000_000] and loop.calls == 1
 
 
+def test_online_holds_its_initial_commands_until_the_first_demand():
+    """With demand_per_period the k-th demand counts as period k's, so the first one must be period 0's: the
+    initial commands at /clock 0 (which a lock-step sim needs to run period 0) wait for it.  Without the wait a
+    sim ran ahead on them and a driver that matched late (it starts at the /clock it hears first) sent period
+    5's demand first, which the controller then took for period 0's."""
+    loop = OnlineLoop(controller_from_mapping(DOCS[0]), 1, (P.wheel_radius,), 1000.0, demand_per_period=True,
+                      every_sample=True)
+    loop.clock(0)
+    loop.clock(0)  # re-sent while the sim waits
+    assert loop.pop_commands() == []
+    loop.demand(5000.0)
+    assert loop.pop_commands() == [(0, (0.0,))]
+    loop.clock(0)
+    loop.demand(5000.0)
+    assert loop.pop_commands() == []  # once only
+    latest = OnlineLoop(controller_from_mapping(DOCS[0]), 1, (P.wheel_radius,), 1000.0, every_sample=True)
+    latest.clock(0)
+    assert latest.pop_commands() == [(0, (0.0,))]  # the latest demand holds: nothing to count, nothing to wait for
+
+
 def test_online_stops_after_a_controller_error():
     class Bad:
         name, rate = "bad", 1000.0

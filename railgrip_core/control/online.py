@@ -11,6 +11,13 @@ the control period) the controller is asked, exactly as in the batch loop (railg
 * the demand: the latest `traction_demand` received, or with `demand_per_period` the k-th one received for
   the period starting at k publish periods (what `railgrip drive --use-sim-time` sends); the control instant
   then waits until that one has arrived, so a live lock-step run asks the same questions as the batch run.
+  Counting only works if the first demand is period 0's: a driver answers the /clock it hears first, and a
+  driver that joins late starts at the present.  So with `demand_per_period` the initial commands at /clock 0
+  wait for the first demand: a lock-step sim, which needs them to run its first period, stays at 0 (re-sending
+  /clock 0) until the driver has answered it.  Without that wait the sim ran its first control period on the
+  initial commands alone, a driver that matched after it started at period 5 or 10, and the controller took
+  that demand for period 0's (seen in about 1 live run in 3 on a loaded machine: other commands from the ramp
+  on).
 * its own held commands and the wheel radius.
 
 What to publish comes out of `pop_commands()`: the new commands at each control instant, and with
@@ -46,6 +53,7 @@ class OnlineLoop:
         self._demands: list[float] = []
         self._demand_base = 0  #: period index of self._demands[0] (the ones before are used and dropped)
         self._last_clock = -1
+        self._start_pending = False  #: /clock 0 came; its initial commands wait for the first demand
         self._pending: deque[tuple[int, tuple[float, ...], float]] = deque()
         self._out: list[tuple[int, tuple[float, ...]]] = []
         self.calls = 0  #: controller calls so far
@@ -57,7 +65,8 @@ class OnlineLoop:
             return
         self._last_clock = t_ns
         if t_ns == 0:
-            self._emit(0)
+            self._start_pending = True
+            self._drain()
         else:
             self._clock.append(t_ns)
             self._drain()
@@ -95,6 +104,9 @@ class OnlineLoop:
 
     # --- the work ---------------------------------------------------------------------------------------------
     def _drain(self) -> None:
+        if self._start_pending and (self.demands_received or not self.demand_per_period):
+            self._start_pending = False
+            self._emit(0)
         while self._clock and self._vehicle and all(self._wheel):
             self._pending.append((self._clock.popleft(), tuple(q.popleft() for q in self._wheel),
                                   self._vehicle.popleft()))
