@@ -38,7 +38,7 @@ from .solver import _coulomb  # the implicit Coulomb element, shared with the si
 
 
 @dataclass(frozen=True)
-class Axle:
+class Wheelset:
     """One driven wheelset: its own parameters (J, r, creep, grip, M_opr) and where it sits on the vehicle."""
 
     params: ModelParams
@@ -51,7 +51,7 @@ class Vehicle:
     """Axles on one body of mass M_v [kg]; the body's resistance is the sum of the axles' F_opr, B, C."""
 
     body_mass: float  #: M_v [kg]
-    axles: tuple[Axle, ...]
+    axles: tuple[Wheelset, ...]
 
     def __post_init__(self) -> None:
         if not self.axles:
@@ -62,7 +62,7 @@ class Vehicle:
     @classmethod
     def single(cls, params: ModelParams) -> "Vehicle":
         """The paper's elementary vehicle: one axle carrying the mass m."""
-        return cls(params.mass, (Axle(params),))
+        return cls(params.mass, (Wheelset(params),))
 
     @property
     def n_axles(self) -> int:
@@ -645,7 +645,7 @@ def vehicle_from_mapping(doc, params: ModelParams, source: str) -> Vehicle:
             axle_params = params.replace(**overrides) if overrides else params
         except ParameterError as err:
             raise ScenarioError(source, f"{where}.{err.field}", f"{err.reason}, got {err.value!r}") from None
-        axles.append(Axle(axle_params, position, coeffs[i]))
+        axles.append(Wheelset(axle_params, position, coeffs[i]))
     mass = doc.get("mass", n * params.mass)
     try:
         mass = _as_float("vehicle.mass", mass)

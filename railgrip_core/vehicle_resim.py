@@ -26,13 +26,13 @@ from .plant import Plant
 from .recording import recorded_parameter_changes
 from .profiles import TorqueProfile
 from .solver import rate_to_period_ns, steps_per_sample
-from .vehicle import Axle, Vehicle, VehicleState
+from .vehicle import Wheelset, Vehicle, VehicleState
 from .vehicle_samples import VehicleSamples
 
 
 def vehicle_from_record(record: dict) -> Vehicle:
     """The Vehicle of a provenance record's `vehicle` entry (`vehicle.vehicle_as_dict`)."""
-    return Vehicle(float(record["mass"]), tuple(Axle(ModelParams(**a["params"]), float(a["position"]),
+    return Vehicle(float(record["mass"]), tuple(Wheelset(ModelParams(**a["params"]), float(a["position"]),
                                                      float(a["load_transfer"])) for a in record["axles"]))
 
 

@@ -16,7 +16,7 @@ from railgrip_core.plant import Plant
 from railgrip_core.profiles import TorqueProfile
 from railgrip_core.scenario import load_scenario, make_plant, scenario_from_doc, simulate, simulate_vehicle
 from railgrip_core.solver import Simulator, State
-from railgrip_core.vehicle import Axle, Vehicle, VehicleState, vehicle_step
+from railgrip_core.vehicle import Wheelset, Vehicle, VehicleState, vehicle_step
 
 PARAMS = load_params_file("config/emu_bo2222bo.yaml")
 PAPER = load_scenario("config/scenarios/paper_emu.yaml")
@@ -25,7 +25,7 @@ DT = 1e-4
 
 
 def identical_vehicle(n, p=PARAMS):
-    return Vehicle(n * p.mass, tuple(Axle(p, position=2.5 * i) for i in range(n)))
+    return Vehicle(n * p.mass, tuple(Wheelset(p, position=2.5 * i) for i in range(n)))
 
 
 def run_plant(vehicle, torques, state=None, steps_per_sample=10):
@@ -56,8 +56,8 @@ def test_identical_axles_on_n_times_the_mass_are_the_single_axle(scenario, n_axl
 
 
 def test_fast_path_and_reference_step_agree_bit_for_bit():
-    vehicle = Vehicle(3 * PARAMS.mass * 1.1, (Axle(PARAMS), Axle(PARAMS.replace(inertia=1400.0), 2.5),
-                                              Axle(PARAMS.replace(adhesion_force=21000.0), 9.0)))
+    vehicle = Vehicle(3 * PARAMS.mass * 1.1, (Wheelset(PARAMS), Wheelset(PARAMS.replace(inertia=1400.0), 2.5),
+                                              Wheelset(PARAMS.replace(adhesion_force=21000.0), 9.0)))
     torques = PAPER.torque.step_means(60000, DT)
     fast, _ = run_plant(vehicle, torques)
     slow_plant = Plant(vehicle, 1.0 / DT)
@@ -102,7 +102,7 @@ def test_momentum_balance_to_round_off(case):
                         resistance_force_per_speed_squared=6.0) for p in ps]
         v0 = 15.0
         profile = TorqueProfile.from_pairs([[0, 0], [1, -40000], [6, -40000], [7, 5000]])
-    vehicle = Vehicle(150000.0, tuple(Axle(p, 3.0 * i) for i, p in enumerate(ps)))
+    vehicle = Vehicle(150000.0, tuple(Wheelset(p, 3.0 * i) for i, p in enumerate(ps)))
     state = VehicleState(v0, tuple(v0 / p.wheel_radius for p in ps), (0.0,) * 3)
     out, plant = run_plant(vehicle, profile.step_means(80000, DT), state)
     assert out.slipped.any()
@@ -116,8 +116,8 @@ def test_momentum_balance_to_round_off(case):
 
 
 def test_invariants_per_axle_along_a_run_with_different_axles():
-    vehicle = Vehicle(3 * PARAMS.mass, (Axle(PARAMS.replace(adhesion_force=19000.0, sliding_force=12000.0)),
-                                        Axle(PARAMS, 2.5), Axle(PARAMS.replace(creep_beta=9e-7), 9.0)))
+    vehicle = Vehicle(3 * PARAMS.mass, (Wheelset(PARAMS.replace(adhesion_force=19000.0, sliding_force=12000.0)),
+                                        Wheelset(PARAMS, 2.5), Wheelset(PARAMS.replace(creep_beta=9e-7), 9.0)))
     state = VehicleState(0.0, (0.0,) * 3, (0.0,) * 3)
     t0s = [a.params.adhesion_force for a in vehicle.axles]
     t01s = [a.params.sliding_force for a in vehicle.axles]
