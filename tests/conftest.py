@@ -12,19 +12,19 @@
 
 from __future__ import annotations
 
-import fcntl
 import importlib.util
 import os
 import signal
 import struct
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 import pytest
+
+from railgrip_ros.domain_lock import isolated_ros_env, lock_free_domain
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "config" / "emu_bo2222bo.yaml"
@@ -38,23 +38,13 @@ WAIT = 60.0  # [s] wall: how long a test waits for something before it fails (ne
 
 def _lock_domain() -> tuple[int, object]:
     """A ROS_DOMAIN_ID in 1..100, starting from the pid, that no other test run on this machine holds."""
-    start = os.getpid() % 100
-    for i in range(100):
-        domain = 1 + (start + i) % 100
-        f = open(os.path.join(tempfile.gettempdir(), f"railgrip_ros_domain_{domain}.lock"), "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        return domain, f
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+    return lock_free_domain()
 
 
 @pytest.fixture(scope="session")
 def ros_env():
     domain, lock = _lock_domain()
-    env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1"}
+    env = {**isolated_ros_env(domain), "PYTHONUNBUFFERED": "1"}
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     full = dict(os.environ)
