@@ -69,7 +69,8 @@ def _vehicle_to_bag(scenario: Scenario, out, progress):
 
 
 def vehicle_summary_lines(scenario: Scenario, samples) -> list[str]:
-    """Per axle: the first slip and the vibration intervals (the vehicle run's summary)."""
+    """Per axle: the first slip and the vibration intervals (the vehicle run's summary).  Slip events are read
+    from the per-period slip flag, so two slips within one publish period count once: the line names the rate."""
     lines = []
     firsts = []
     for i in range(samples.n_axles):
@@ -83,7 +84,8 @@ def vehicle_summary_lines(scenario: Scenario, samples) -> list[str]:
         lines.append(f"axle {i + 1}: first slip at t = {onset.time:.3f} s, x = "
                      f"{float(samples.vehicle_position[int(round(onset.time * scenario.publish_rate)) - 1]):.2f} m, "
                      f"M = {onset.torque:.0f} N·m; {sum(iv.events for iv in intervals)} slip events in "
-                     f"{len(intervals)} interval{'s' if len(intervals) != 1 else ''}")
+                     f"{len(intervals)} interval{'s' if len(intervals) != 1 else ''} (counted in "
+                     f"{1e3 / scenario.publish_rate:g} ms publish periods)")
     order = " -> ".join(f"axle {k}" for _, k in sorted(firsts))
     if scenario.controller is not None:
         lines.insert(0, f"controller: {scenario.controller.name or type(scenario.controller).__name__} at "
