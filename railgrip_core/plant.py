@@ -278,8 +278,9 @@ class Plant:
         from .stick_loop import compiled
         return compiled()
 
-    def _loop_buffers(self, applied, step_angle, steps_per_sample: int):
-        """The arrays the compiled loop works on for one `advance` (see stick_loop: the state vector layout)."""
+    def _loop_buffers(self, applied, step_angle, steps_per_sample: int, flags):
+        """The arrays the compiled loop works on for one `advance` (see stick_loop: the state vector layout);
+        `flags` the samples' slip flags (n_samples, N) it writes."""
         n = self.n_axles
         axles, body = self._stick_consts, self._body_consts
         drive = self._drive
@@ -293,16 +294,20 @@ class Plant:
         else:
             drive_consts, drive_torque = np.zeros(6), np.zeros(n)
         self._loop_dirty = True
-        return {"axles": np.array(axles, dtype=float), "body": np.array(body, dtype=float),
+        a, b, c = self.vehicle.resistance_coefficients
+        return {"axc": np.array(self.vehicle.axle_constants, dtype=float).T.copy(), "t01s": None,
+                "acc": np.zeros((3, n)), "totals": np.zeros((2, n)), "onset_buf": np.empty((64 * n, 2)),
+                "period": steps_per_sample * self.dt, "flags": flags, "axles": np.array(axles, dtype=float), "body": np.array(body, dtype=float),
                 "sv": np.empty(3 + 4 * n), "applied": applied, "drive": drive_consts, "drive_torque": drive_torque,
                 "transfer": np.array(self._load_transfer if self._load_transfer is not None else [0.0] * n),
                 "step_angle": step_angle if step_angle is not None else np.empty((1, n)),
                 "record": step_angle is not None, "steps_per_sample": steps_per_sample, "t0s": None}
 
     def _run_loop(self, loop, work, out, out_v, out_x, demands, k0: int, k1: int, sample: bool, countdown: int,
-                  k_out: int) -> tuple[int, int, int]:
-        """Steps k0.. < k1 through the compiled loop, the plant's state synchronised around it; returns (the
-        first step not taken (its drive already stepped, its torque in work["applied"]), countdown, k_out)."""
+                  k_out: int, slip: list[float], events: list[int]) -> tuple[int, int, int]:
+        """Steps k0.. < k1 through the compiled loop, the plant's state, the period's slip and events so far
+        (`slip`, `events`, flags) and the run's counters synchronised around it; returns (the first step not
+        taken (its drive already stepped, its torque in work["applied"]), countdown, k_out)."""
         sv = work["sv"]
         n = self.n_axles
         if self._loop_dirty:  # Python changed the state (and maybe the grips) since the last call
@@ -311,13 +316,26 @@ class Plant:
             if self._drive is not None:
                 work["drive_torque"][:] = self._drive.torque
             work["t0s"] = np.array([g[0] for g in self._grips])
+            work["t01s"] = np.array([g[1] for g in self._grips])
             self._loop_dirty = False
-        k, countdown, k_out = loop(
+        acc, totals = work["acc"], work["totals"]
+        acc[0], acc[1], acc[2] = slip, events, self._flags
+        totals[0], totals[1] = self.slip_distance, self.onsets
+        k, countdown, k_out, n_onsets = loop(
             work["axles"], work["body"], sv, demands, work["applied"], work["drive"], work["drive_torque"],
             work["t0s"], work["transfer"], self._load_transfer is not None, MIN_LOAD_SHARE, self._min_edge,
             work["step_angle"], work["record"], out["wheel_speed"], out["tangential_force"], out["wheel_angle"],
             out["applied_torque"], out["adhesion_force"], out["slip_velocity"], out_v, out_x, sample,
-            work["steps_per_sample"], countdown, k_out, k0, k1)
+            work["steps_per_sample"], countdown, k_out, k0, k1,
+            True, work["axc"], work["t01s"], SIMULTANEOUS, work["period"], self.step_count - k0, acc, totals,
+            work["flags"], work["onset_buf"], 0)
+        slip[:] = acc[0].tolist()
+        events[:] = [int(e) for e in acc[1].tolist()]
+        self._flags = [int(f) for f in acc[2].tolist()]
+        self.slip_distance[:] = totals[0].tolist()
+        self.onsets[:] = [int(e) for e in totals[1].tolist()]
+        for axle, t in work["onset_buf"][:n_onsets].tolist():
+            self.onset_times[int(axle)].append(t)
         if k > k0:
             vals = sv.tolist()
             self.state = VehicleState(vals[0], tuple(vals[3:3 + n]), tuple(vals[3 + n:3 + 2 * n]))
@@ -354,7 +372,6 @@ class Plant:
         period = steps_per_sample * self.dt
         slip = [0.0] * N
         events = [0] * N
-        demand_rows = demands.tolist()
         drive, track = self._drive, self.track is not None
         dt = self.dt
         first = self.step_count
@@ -365,8 +382,9 @@ class Plant:
             from .stick_loop import compiled_slip_step
             self._slip_kernel = compiled_slip_step()
             applied = demands.copy()  # the compiled loop writes the drive's output over it
-            work = self._loop_buffers(applied, step_angle if tooth else None, steps_per_sample)
+            work = self._loop_buffers(applied, step_angle if tooth else None, steps_per_sample, slipped)
         else:
+            demand_rows = demands.tolist()  # the pure-Python path steps row by row
             applied_rows = demand_rows if drive is None else []
         k = 0
         while k < n:
@@ -376,11 +394,12 @@ class Plant:
                 # in a period in which Python took a step it stops at the period's end and Python samples.
                 clean = countdown == steps_per_sample
                 j, countdown, k_out = self._run_loop(loop, work, out, out_v, out_x, demands, k,
-                                                     n if clean else k + countdown, clean, countdown, k_out)
+                                                     n if clean else k + countdown, clean, countdown, k_out,
+                                                     slip, events)
                 self.step_count += j - k
                 k = j
                 in_python = k < n and countdown > 0
-            if in_python:  # step k in Python: a slip, a stop, a track edge (or no compiled loop)
+            if in_python:  # step k in Python: a stop, a Coulomb slide, a track edge (or no compiled loop)
                 if loop is not None:
                     row = applied[k].tolist()  # the compiled loop stepped the drive already
                 else:

@@ -4,8 +4,11 @@ Most physics steps of a vehicle run are the closed form of `vehicle.stick_step`:
 wheel and the body keep moving forward.  In pure Python that step costs ~7 us for four axles, ten times the
 single-axle loop of `solver.Simulator.advance`.  `run_sticking` is the same step, the drive of `drive.Drive`
 before it and the bookkeeping of `Plant._fast_stick` after it, as a loop over steps that numba compiles to
-machine code (~0.05 us a step).  It stops at the first step it cannot take (a contact that would pass its limit,
-a wheel or the body that would stop, an axle near a track edge) and `Plant.advance` takes that step in Python.
+machine code (~0.05 us a step).  A step in which a contact passes its limit goes through `slip_step` (below) in
+the same loop, with `Plant._general`'s bookkeeping (slip distance, flags, onsets with their times), so a slipping
+axle costs no return to Python either (the wet patch's ~29 000 slipping steps took 0.6 s of Python glue: 19x real
+time then, ~80x now).  The loop stops at the first step it cannot take (a wheel or the body that would stop, a
+Coulomb slide, an axle near a track edge) and `Plant.advance` takes that step in Python.
 
 Same bits as the pure-Python path: the loop does the same IEEE operations in the same order (numba compiles
 without fast-math, so LLVM neither reorders nor fuses them); tests/test_vehicle.py holds the two paths against
@@ -38,9 +41,10 @@ def _build() -> dict:
                 return _COMPILED
             jit = numba.njit(cache=True, nogil=True)
             # the helpers first: the compiled callers resolve them through this module's globals
-            for name in ("_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset"):
+            for name in ("_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset", "slip_step",
+                         "_stick_closed_form"):
                 globals()[name] = jit(globals()[name])
-            _COMPILED = {"run_sticking": jit(run_sticking), "slip_step": jit(slip_step)}
+            _COMPILED = {"run_sticking": jit(run_sticking), "slip_step": globals()["slip_step"]}
     return _COMPILED
 
 
@@ -56,19 +60,27 @@ def compiled_slip_step():
 
 def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, load_transfer, has_transfer,
                  min_share, min_edge, step_angle, record_angles, out_w, out_T, out_angle, out_M, out_adhesion,
-                 out_slip, out_v, out_x, sample, steps_per_sample, countdown, k_out, k0, k1):
-    """Take steps k0, k0+1, ... < k1 while each is the all-adhering closed form; returns (the first step not
-    taken (k1 if all were), countdown, k_out).  For a step k < k1 returned, its drive has been stepped: its
-    applied torque is in applied[k] and the caller takes the step itself.
+                 out_slip, out_v, out_x, sample, steps_per_sample, countdown, k_out, k0, k1,
+                 slips, axc, t01s, simultaneous, period, step_base, acc, totals, out_flags, onset_buf, n_onsets):
+    """Take steps k0, k0+1, ... < k1 while each is the all-adhering closed form or, with `slips`, the common
+    slipping step (`slip_step`); returns (the first step not taken (k1 if all were), countdown, k_out, n_onsets).
+    For a step k < k1 returned, its drive has been stepped: its applied torque is in applied[k] and the caller
+    takes the step itself.
 
     axles (N, 11), body (7,) as `vehicle.stick_constants`; demands, applied (n, N) [N·m]; t0s (N,) static
     adhesion limits [N]; load_transfer (N,) c_i/Q [1/N] used when has_transfer; min_edge: x [m] of the next
     track edge of any axle (inf if none); step_angle (n, N) filled when record_angles.
     Sampling (`Plant.advance`): `countdown` steps are left in the current period; when `sample` is true (the
-    period so far had no step outside this loop, so no slip, no event) the loop writes the sample row k_out of
-    every period it completes and counts k_out on; otherwise k1 is the end of the period and the caller samples.
-    The operations are those of `drive.Drive.step`, `vehicle.stick_step`, `Plant._fast_stick` and the sampling
-    in `Plant.advance`, in order.
+    period so far had no step outside this loop) the loop writes the sample row k_out of every period it
+    completes and counts k_out on; otherwise k1 is the end of the period and the caller samples.
+    Slipping steps (`Plant._general` through `slip_step`): axc (N, 5) and t01s (N,) as `slip_step` takes them;
+    acc (3, N) the period's slip distance [m], onsets and slip flags so far, totals (2, N) the run's slip
+    distance and onsets (both as `Plant.advance` keeps them, synchronised by the caller); out_flags the
+    samples' slip flags; each onset is written to onset_buf[n_onsets] = (axle, time [s]), the time computed
+    as `Plant._general` does with the step number step_base + k; a step that could overflow onset_buf is left
+    to the caller.
+    The operations are those of `drive.Drive.step`, `vehicle.stick_step`, `Plant._fast_stick`,
+    `Plant._general` and the sampling in `Plant.advance`, in order.
     """
     n_axles = axles.shape[0]
     M_v, a, b, c, dt, half_dt, kv = body[0], body[1], body[2], body[3], body[4], body[5], body[6]
@@ -79,6 +91,10 @@ def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, lo
     lin_wb = np.empty(n_axles)
     forces = np.empty(n_axles)
     speeds = np.empty(n_axles)
+    ws_in, Ts_in, torques = np.empty(n_axles), np.empty(n_axles), np.empty(n_axles)
+    ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o = (np.empty(n_axles), np.empty(n_axles), np.empty(n_axles),
+                                                 np.empty(n_axles), np.empty(n_axles), np.empty(n_axles))
+    scalars = np.empty(2)
     drive_on, limited, m_max, p_max, end_w, mean_w = drive[0] != 0.0, drive[1] != 0.0, drive[2], drive[3], drive[4], drive[5]
     for k in range(k0, k1):
         # --- the drive (drive.Drive.step) ---------------------------------------------------------------------
@@ -105,77 +121,51 @@ def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, lo
         v = sv[0]
         # an axle may reach a track edge in this step: Plant._track_step splits it
         if sv[1] + dt * (2.0 * abs(v) + 1.0) >= min_edge:
-            return k, countdown, k_out
-        # --- the closed-form step (vehicle.stick_step) ----------------------------------------------------------
-        s_v = abs(v)
-        F = a + s_v * (b + s_v * c)
-        sum_T = 0.0
-        for i in range(n_axles):
-            sum_T += sv[t0 + i]
-        body_rate = (2.0 * sum_T - F) / M_v
-        X = (v + dt * sum_T / M_v) - dt * F / M_v
-        sum_nd = 0.0
-        sum_inv = 0.0
-        for i in range(n_axles):
-            beta, rr, J, r_J, two_r = axles[i, 0], axles[i, 1], axles[i, 2], axles[i, 3], axles[i, 4]
-            hd_alpha, kw, c_d, m_opr, resist0, wb0 = (axles[i, 5], axles[i, 6], axles[i, 7], axles[i, 8],
-                                                      axles[i, 9], axles[i, 10])
-            w = sv[w0 + i]
-            T = sv[t0 + i]
-            M = applied[k, i]
-            drive_m = M if M > 0.0 else 0.0
-            if M < 0.0:
-                resist = m_opr + -M
-                wb = dt * resist / J
-            else:
-                resist = resist0
-                wb = wb0
-            rw = rr * w
-            h = hd_alpha * abs(rw + v + half_dt * (r_J * (drive_m - resist - two_r * T) + body_rate))
-            Xw = w + dt * (drive_m - rr * T) / J
-            n = beta * T - h * T + half_dt * ((rw - v) + rr * (Xw - wb))
-            d = beta + h + c_d
-            sum_nd += n / d
-            sum_inv += 1.0 / d
-            lin_n[i] = n
-            lin_d[i] = d
-            lin_x[i] = Xw
-            lin_wb[i] = wb
-        v_end = (X + kv * sum_nd) / (1.0 + kv * half_dt * sum_inv)
-        if not v_end > 0.0:
-            return k, countdown, k_out
-        sum_f = 0.0
-        for i in range(n_axles):
-            f = (lin_n[i] - half_dt * v_end) / lin_d[i]
-            x = lin_x[i] - axles[i, 6] * f
-            if not x > lin_wb[i]:
-                return k, countdown, k_out
-            forces[i] = f
-            speeds[i] = x
-            sum_f += f
-        effort = 2.0 * sum_f
-        for i in range(n_axles):
-            limit = t0s[i]
-            if has_transfer:
-                q = 1.0 + load_transfer[i] * effort
-                limit = limit * (q if q > min_share else min_share)
-            if not -limit <= forces[i] <= limit:
-                return k, countdown, k_out
-        x_body = (v + dt * sum_T / M_v) + kv * sum_f
-        if not x_body > dt * F / M_v:
-            return k, countdown, k_out
-        # --- the bookkeeping (Plant._fast_stick) ----------------------------------------------------------------
-        sv[0] = v_end
-        sv[2] += M_v * (x_body - v_end)
-        sv[1] += half_dt * (v + v_end)
-        for i in range(n_axles):
-            x = speeds[i]
-            wb = lin_wb[i]
-            w_end = x - wb
-            sv[imp0 + i] += axles[i, 2] * (x - w_end)
-            sv[ang0 + i] += half_dt * (sv[w0 + i] + w_end)
-            sv[w0 + i] = w_end
-            sv[t0 + i] = forces[i]
+            return k, countdown, k_out, n_onsets
+        effort = _stick_closed_form(axles, body, sv, applied, k, t0s, load_transfer, has_transfer, min_share,
+                                    lin_n, lin_d, lin_x, lin_wb, forces, speeds, scalars)
+        if effort == effort:  # not nan: the step is the closed form; its bookkeeping (Plant._fast_stick)
+            v_end, x_body = scalars[0], scalars[1]
+            sv[0] = v_end
+            sv[2] += M_v * (x_body - v_end)
+            sv[1] += half_dt * (v + v_end)
+            for i in range(n_axles):
+                x = speeds[i]
+                wb = lin_wb[i]
+                w_end = x - wb
+                sv[imp0 + i] += axles[i, 2] * (x - w_end)
+                sv[ang0 + i] += half_dt * (sv[w0 + i] + w_end)
+                sv[w0 + i] = w_end
+                sv[t0 + i] = forces[i]
+        else:
+            # --- a slipping step (Plant._general with the compiled vehicle_step) ----------------------------------
+            if not slips or n_onsets + n_axles > onset_buf.shape[0]:
+                return k, countdown, k_out, n_onsets
+            for i in range(n_axles):
+                ws_in[i] = sv[w0 + i]
+                Ts_in[i] = sv[t0 + i]
+                torques[i] = applied[k, i]
+            if not slip_step(axc, body, v, ws_in, Ts_in, torques, t0s, t01s, load_transfer, has_transfer,
+                             min_share, simultaneous, dt, ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, scalars):
+                return k, countdown, k_out, n_onsets  # it leaves slip_step's case: vehicle_step in Python
+            v_end = scalars[0]
+            for i in range(n_axles):
+                if slip_o[i] != 0.0:
+                    acc[0, i] += slip_o[i]
+                    acc[2, i] = 1.0
+                if ev_o[i] != 0.0:
+                    acc[1, i] += ev_o[i]
+                    onset_buf[n_onsets, 0] = i
+                    onset_buf[n_onsets, 1] = ((step_base + k) + 0.0 + first_o[i] * dt / dt) * dt
+                    n_onsets += 1
+                sv[imp0 + i] += wimp_o[i]
+                sv[ang0 + i] += 0.5 * dt * (ws_in[i] + ws_o[i])
+                sv[w0 + i] = ws_o[i]
+                sv[t0 + i] = Ts_o[i]
+            sv[2] += scalars[1]
+            sv[1] += 0.5 * dt * (v + v_end)
+            sv[0] = v_end
+            effort = _effort(Ts_o)
         if record_angles:
             for i in range(n_axles):
                 step_angle[k, i] = sv[ang0 + i]
@@ -183,7 +173,7 @@ def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, lo
         if countdown == 0 and sample:
             for i in range(n_axles):
                 out_w[k_out, i] = sv[w0 + i]
-                out_T[k_out, i] = forces[i]
+                out_T[k_out, i] = sv[t0 + i]
                 out_angle[k_out, i] = sv[ang0 + i]
                 out_M[k_out, i] = applied[k, i]
                 limit = t0s[i]  # Plant.current_grips: T0 at the load of the end forces
@@ -191,13 +181,90 @@ def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, lo
                     q = 1.0 + load_transfer[i] * effort
                     limit = limit * (q if q > min_share else min_share)
                 out_adhesion[k_out, i] = limit
-                out_slip[k_out, i] = 0.0
-            out_v[k_out] = v_end
+                out_slip[k_out, i] = acc[0, i] / period
+                if acc[2, i] != 0.0:
+                    out_flags[k_out, i] = 1
+                totals[0, i] += acc[0, i]
+                totals[1, i] += acc[1, i]
+                acc[0, i] = 0.0
+                acc[1, i] = 0.0
+                acc[2, i] = 0.0
+            out_v[k_out] = sv[0]
             out_x[k_out] = sv[1]
             k_out += 1
             countdown = steps_per_sample
-    return k1, countdown, k_out
+    return k1, countdown, k_out, n_onsets
 
+
+def _stick_closed_form(axles, body, sv, applied, k, t0s, load_transfer, has_transfer, min_share, lin_n, lin_d,
+                       lin_x, lin_wb, forces, speeds, scalars):
+    """`vehicle.stick_step` for step k from the state vector: the end forces and wheel speeds (before the
+    wheel bound) into forces and speeds, v' and the body's unbounded speed into scalars; returns the total
+    effort 2 sum T' [N], or nan when the step is not the all-adhering closed form (nothing is changed)."""
+    n_axles = axles.shape[0]
+    M_v, a, b, c, dt, half_dt, kv = body[0], body[1], body[2], body[3], body[4], body[5], body[6]
+    w0, t0 = 3, 3 + n_axles
+    v = sv[0]
+    s_v = abs(v)
+    F = a + s_v * (b + s_v * c)
+    sum_T = 0.0
+    for i in range(n_axles):
+        sum_T += sv[t0 + i]
+    body_rate = (2.0 * sum_T - F) / M_v
+    X = (v + dt * sum_T / M_v) - dt * F / M_v
+    sum_nd = 0.0
+    sum_inv = 0.0
+    for i in range(n_axles):
+        beta, rr, J, r_J, two_r = axles[i, 0], axles[i, 1], axles[i, 2], axles[i, 3], axles[i, 4]
+        hd_alpha, kw, c_d, m_opr, resist0, wb0 = (axles[i, 5], axles[i, 6], axles[i, 7], axles[i, 8],
+                                                  axles[i, 9], axles[i, 10])
+        w = sv[w0 + i]
+        T = sv[t0 + i]
+        M = applied[k, i]
+        drive_m = M if M > 0.0 else 0.0
+        if M < 0.0:
+            resist = m_opr + -M
+            wb = dt * resist / J
+        else:
+            resist = resist0
+            wb = wb0
+        rw = rr * w
+        h = hd_alpha * abs(rw + v + half_dt * (r_J * (drive_m - resist - two_r * T) + body_rate))
+        Xw = w + dt * (drive_m - rr * T) / J
+        n = beta * T - h * T + half_dt * ((rw - v) + rr * (Xw - wb))
+        d = beta + h + c_d
+        sum_nd += n / d
+        sum_inv += 1.0 / d
+        lin_n[i] = n
+        lin_d[i] = d
+        lin_x[i] = Xw
+        lin_wb[i] = wb
+    v_end = (X + kv * sum_nd) / (1.0 + kv * half_dt * sum_inv)
+    if not v_end > 0.0:
+        return math.nan
+    sum_f = 0.0
+    for i in range(n_axles):
+        f = (lin_n[i] - half_dt * v_end) / lin_d[i]
+        x = lin_x[i] - axles[i, 6] * f
+        if not x > lin_wb[i]:
+            return math.nan
+        forces[i] = f
+        speeds[i] = x
+        sum_f += f
+    effort = 2.0 * sum_f
+    for i in range(n_axles):
+        limit = t0s[i]
+        if has_transfer:
+            q = 1.0 + load_transfer[i] * effort
+            limit = limit * (q if q > min_share else min_share)
+        if not -limit <= forces[i] <= limit:
+            return math.nan
+    x_body = (v + dt * sum_T / M_v) + kv * sum_f
+    if not x_body > dt * F / M_v:
+        return math.nan
+    scalars[0] = v_end
+    scalars[1] = x_body
+    return effort
 
 
 # --- the step with slips, in its common case (`vehicle.vehicle_step` when nothing holds) -------------------------

@@ -70,8 +70,9 @@ def test_fast_path_and_reference_step_agree_bit_for_bit():
 
 @pytest.mark.parametrize("name", ["emu_full_wet_patch", "emu_full_load_transfer"])
 def test_compiled_loop_and_python_path_agree_bit_for_bit(name):
-    """The all-adhering steps through the numba-compiled loop (railgrip_core.stick_loop) and through the
-    pure-Python path give the same bits: drive lag and power limit, track edges, load transfer, sampling."""
+    """The steps through the numba-compiled loop (railgrip_core.stick_loop: all-adhering and slipping steps) and
+    through the pure-Python path give the same bits: drive lag and power limit, track edges, load transfer,
+    slips and their onset times, sampling."""
     pytest.importorskip("numba")
     from railgrip_core import stick_loop
     if stick_loop.compiled() is None:
