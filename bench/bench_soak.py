@@ -9,7 +9,8 @@ adhesion limit, so the wheelset keeps accelerating slowly) for the whole run; th
 * RSS [MB] of the sim and of its bag writer process (/proc/<pid>/status VmRSS);
 * the sim's /diagnostics (1 Hz): sim_time_s against this process's wall clock at receipt.  The lag
   wall - sim has the DDS delivery in it; its minimum over each minute removes that, and the drift is how that
-  minimum moved from the first minute to the last [in periods].
+  minimum moved from the first minute to the last [in periods], and the trend of the minute minima from
+  minute 1 on (least squares): a slow or fast clock shows as a trend, DDS delivery as scatter.
 At the end the sim is stopped with SIGINT and the bag read: every period present (1 ms steps from the first
 /clock to the last, samples lost = the missing ones), every command sent recorded (or counted by the sim as
 lost in DDS), the bag finished.
@@ -174,6 +175,12 @@ def main() -> int:
     minute = (lag[:, 0] // 60).astype(int)
     mins = np.array([lag[minute == m, 1].min() for m in np.unique(minute)])
     drift_ms = (mins[-1] - mins[0]) * 1e3
+    # The first minute is referenced to the first message (lag 0 by definition), and the delivery floor rises
+    # with the load: the trend of the minute minima (least squares over minutes 1..end) is the drift that a
+    # clock running slow or fast would show, the minute-to-minute scatter is delivery.
+    later = np.arange(len(mins)) >= 1
+    slope_ms = float(np.polyfit(np.arange(len(mins))[later], mins[later] * 1e3, 1)[0]) if later.sum() > 2 else float("nan")
+    trend_ms = slope_ms * (len(mins) - 1)
     r = np.array(rss)
     after = r[r[:, 0] >= 60.0] if np.any(r[:, 0] >= 60.0) else r  # from 1 min on: start-up allocations done
     after5 = r[r[:, 0] >= 300.0]
@@ -186,6 +193,9 @@ def main() -> int:
     print(f"  RSS writer   {after[0, 2]:.1f} MB at 1 min -> {r[-1, 2]:.1f} MB at the end (growth {r[-1, 2] - after[0, 2]:+.1f} MB)")
     print(f"  drift        min(wall - sim) per minute: first {mins[0] * 1e3:.3f} ms, last {mins[-1] * 1e3:.3f} ms, "
           f"drift {drift_ms:+.3f} ms = {drift_ms:+.2f} periods; spread over the minutes {np.ptp(mins) * 1e3:.3f} ms")
+    print(f"  trend        least-squares slope of the minute minima from minute 1: {slope_ms * 1e3:+.1f} us/min, "
+          f"{trend_ms:+.3f} ms = {trend_ms:+.2f} periods over the run; minute minima [ms]: "
+          + " ".join(f"{m * 1e3:.2f}" for m in mins))
     print(f"  samples      {len(clock)} periods over {(clock[-1] - clock[0]) * 1e-9:.3f} s of sim time, "
           f"lost {missing}; late ticks {late} ({late / len(clock) * 100:.2f} %)")
     print(f"  commands     sent {sent}, recorded {recorded}, lost in DDS (counted by the sim) {lost_dds}: "
