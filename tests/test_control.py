@@ -185,6 +185,44 @@ def test_controllers_re_adhere_on_a_patch(name, patch_runs):
     assert m.peak_slip_speed < 0.5 < 10.0 < open_loop.peak_slip_speed
 
 
+# the observer's dwelling settings of the whole-vehicle scenarios (docs/control.md), on the exact-sensor bridge
+DWELL = {"dwell_fraction": 0.98, "dwell_probe_rate": 15.0, "dwell_backoff": 0.75, "detection_delay": 0.08,
+         "probe_confirm_time": 0.15}
+
+
+@pytest.mark.parametrize("case,gain", [("above the limit (ramp to 27 kN·m in 5 s)", 0.002),
+                                       ("patch 8-14 s (T0 15 kN) under 20 kN·m", 0.01)])
+def test_the_observer_dwelling_below_a_probed_limit_uses_more_adhesion_with_no_more_slips(case, gain):
+    """After a slip a probe found, the observer returns to 0.98 of that torque and dwells there, probing at
+    15 N·m/s, instead of returning to 0.95 and probing at 200 N·m/s.  Measured: 93.53 % -> 93.96 % on the ramp
+    (2 slip events each), 87.86 % -> 89.37 % on the patch (5 -> 3 events); asserted with half the gain."""
+    demand, duration, changes = cases(P)[case]
+    found = {}
+    for name, extra in [("default", {}), ("dwell", DWELL)]:
+        run = run_case(P, controller_from_mapping({**OBSERVER, **extra}), demand, duration, changes)
+        found[name] = run_metrics(P, run)[0]
+    assert found["dwell"].utilisation > found["default"].utilisation + gain, found
+    assert found["dwell"].slip_events <= found["default"].slip_events, found
+    assert found["dwell"].longest_vibration <= SUSTAINED, found
+
+
+def test_the_observer_takes_no_t_hat_dip_for_a_slip_below_min_speed():
+    """A jump of the measured wheel speed is a dip of T_hat = (M - J dw/dt)/(2r) as deep as a slip's; below
+    min_speed (where a tooth wheel gives less than one edge per control period) it is not taken for one."""
+    def commands(v_ref):
+        c = controller_from_mapping({**OBSERVER, "min_speed": 3.0})
+        r, demand, out = P.wheel_radius, 15000.0, []
+        omega = v_ref / r
+        for i in range(10):
+            omega += 0.5 if i == 6 else 0.0  # 0.5 rad/s in one 10 ms period: J dw/dt = 60 kN·m
+            m = Measurement(t=0.01 * (i + 1), wheel_speed=(omega,), vehicle_speed=v_ref, demand=(demand,),
+                            last_command=(out[-1] if out else demand,), wheel_radius=(r,))
+            out.append(c.command(m)[0])
+        return out
+    assert commands(2.0) == [15000.0] * 10
+    assert min(commands(5.0)) < 0.8 * 15000.0  # the same dip above min_speed: a cut
+
+
 def test_slip_speed_stick_slips_on_a_patch_below_its_set_point(patch_runs):
     """Its set point (4.2 % slip, T ~ 21 kN in adhesion) lies above the patch's creep peak (15 kN): the PI holds
     the slip speed near the set point and the contact stick-slips under it -- the cost of a fixed set point."""

@@ -12,10 +12,20 @@ Peak seeking, per axle:
 
     slip  <=>  T_hat < T_max - max(drop_fraction * T_max, min_drop) - (M_max - M_last) / (2 r),
                T_max, M_max the greatest T_hat and command over the last detection_window (a fall the
-               command explains, e.g. the driver's, is not a slip)
-    on slip: remember M_peak := the command then (not when the slip comes while still settling from the
-             last cut: that one says nothing about the peak);
-             cut:    command := min(backoff_factor * M_peak, 2 r * T_hat)
+               command explains, e.g. the driver's, is not a slip);
+               not while |v_ref| < min_speed (a tooth wheel with less than one edge per control period gives
+               dips of T_hat as deep as a slip's);
+           or  r*omega - v_ref exceeds its own low-pass (spin_mean_time) by more than spin_excess, outside a
+               hold (a stick-slip that sets in gradually on a rising command: the 10 ms means of T_hat then
+               sink below their recent peak too slowly for the window; 0 = off)
+    on slip: remember M_peak := the command detection_delay before the detection (the command has risen on
+             since the contact slipped; 0 = the command then), at most 2 r T_hat / slip_force_ratio if the
+             slip came out of the demand (onto a patch: the limit is unknown and lies below the command);
+             not when the slip comes while still settling from the last cut: that one says nothing about
+             the peak.  A slip found on T_hat after probing for probe_confirm_time marks the limit itself
+             ("found by a probe");
+             cut:    command := min(backoff_factor * M_peak, force_backoff * 2 r * T_hat), or
+                     dwell_backoff * M_peak after a slip out of a recovery or a probe when dwell_backoff > 0
              -- the contact re-adheres only below M* = 2 r (1 + J/(m r^2)) (T0 + T01)/2 ~ 0.8 of the limit
              (docs/model.md); T_hat just after the slip is about T01 or the stick-slip mean, so 2 r T_hat is
              below M* whatever the patch, while backoff_factor * M_peak suffices on the rail it came from;
@@ -27,12 +37,17 @@ Peak seeking, per axle:
              slip speed still falls faster than settle_rate (the spin built up is being worked off), hold on;
     then:    raise at recovery_rate up to resume_fraction * M_peak, then probe upwards at probe_rate until the
              demand or the next slip: the peak is found again, and the time between slips is
-             (1 - resume_fraction) * M_peak / probe_rate.
+             (1 - resume_fraction) * M_peak / probe_rate.  After a slip found by a probe the limit is known:
+             probe_rate only up to dwell_fraction * M_peak, then dwell there, rising at dwell_probe_rate
+             (the contact holds any T <= T0 in adhesion, so dwelling just below the limit costs
+             1 - dwell_fraction and a slip only every (1 - dwell_fraction) M_peak / dwell_probe_rate).
     command = min(demand, that), >= 0 in traction (a demand <= 0 passes through unchanged).
 
-v_ref is low-passed with speed_filter_time before it enters r*omega - v_ref.  Until the first slip the law
-passes the demand (it has no peak to remember yet).  The parameters are chosen
-on railgrip's model (docs/control.md), not taken from a source.
+v_ref is low-passed with speed_filter_time (or tracked, speed_tracking_time) before it enters r*omega - v_ref.
+Until the first slip the law passes the demand (it has no peak to remember yet).  The defaults are the law of
+the exact-sensor study (no dwell, every new term off); the whole-vehicle scenarios set the dwelling ones
+(config/scenarios/control/emu_*_observer.yaml).  The parameters are chosen on railgrip's model
+(docs/control.md), not taken from a source.
 """
 
 from __future__ import annotations
@@ -42,7 +57,7 @@ from collections import deque
 
 from .base import (SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
                    no_wheel_reading)
-from .signals import Derivative, speed_reference_filter
+from .signals import Derivative, LowPass, speed_reference_filter
 
 
 class ObserverPeakSeeking(PerAxleController):
@@ -59,6 +74,27 @@ class ObserverPeakSeeking(PerAxleController):
                                   "the drop spreads over <= 2 control periods of the derivative", positive=True),
         "backoff_factor": Param(0.75, "-", "command after a slip, fraction of the torque at the slip",
                                 "below M*/M_th = 0.795 on the paper's EMU (docs/model.md)", maximum=1.0),
+        "force_backoff": Param(1.0, "-", "and at most this fraction of 2 r T_hat at the slip",
+                               "1 (2 r T_hat, about the stick-slip mean); 0.8 in the whole-vehicle scenarios: "
+                               "2 r T_hat of a slip onto the wet patch was up to 1.05 M* there (measured)",
+                               positive=True, maximum=1.0),
+        "dwell_backoff": Param(0.0, "-", "after a slip out of a recovery or a probe (the command near the "
+                               "limit), cut to this fraction of the slip torque instead; 0 = the backoff_factor / "
+                               "force_backoff rule", "off (docs/control.md); 0.75 on the wet patch: below M*/M_lim "
+                               "= 0.8 for T01 = 0.6 T0 and shallower than 2 r T_hat ~ 2 r T01 just after the slip; "
+                               "0.65 on leaves (T01 = 0.4 T0: M*/M_lim = 0.7)",
+                               maximum=1.0),
+        "detection_delay": Param(0.0, "s", "the slip torque remembered is the command this long before the "
+                                 "detection; 0 = the command at detection", "0; 0.08 s in the whole-vehicle "
+                                 "scenarios: drive lag 0.02 s + filter_time + the drop below the threshold; a "
+                                 "20 kN·m/s recovery overshoots the limit by 1.8 kN·m at detection (measured)"),
+        "slip_force_ratio": Param(0.0, "-", "after a slip out of the passing demand (onto a patch), take the "
+                                  "limit as at most 2 r T_hat at the slip over this; 0 = off",
+                                  "off (docs/control.md); 0.85 in the whole-vehicle scenarios: the slip is "
+                                  "detected once T_hat is 0.85 of its peak (drop_fraction), T0", maximum=1.0),
+        "probe_confirm_time": Param(0.0, "s", "a slip counts as found while probing once the probe has gone on "
+                                    "this long", "0; 0.15 s in the whole-vehicle scenarios: a recovery slip is "
+                                    "detected up to 0.1 s after the fast rise crossed the limit (measured)"),
         "hold_time": Param(0.3, "s", "hold the backed-off command this long",
                            "one period of the 3.5 Hz contact mode"),
         "spin_growth": Param(0.05, "m/s", "growth of r*omega - v_ref over a hold that means the slip goes on",
@@ -76,6 +112,23 @@ class ObserverPeakSeeking(PerAxleController):
                                  "chosen on the model", maximum=1.0),
         "probe_rate": Param(200.0, "N·m/s", "slow rise above resume_fraction, probing for the peak",
                             "chosen on the model: one probe slip every ~5 s at 21 kN·m"),
+        "min_speed": Param(0.0, "m/s", "no slip detection from T_hat while the measured vehicle speed is below "
+                           "this", "none needed with exact sensors; a 100-pulse tooth wheel gives less than one edge "
+                           "per 10 ms control period below 2 pi r rate / pulses = 2.6 m/s (docs/control.md)"),
+        "dwell_fraction": Param(0.95, "-", "after a slip found while probing, recovery goes up to this fraction "
+                                "of the slip torque", "resume_fraction (no dwell); 0.98 in the whole-vehicle "
+                                "scenarios: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the vehicle's "
+                                "acceleration (docs/control.md)",
+                                maximum=1.0),
+        "dwell_probe_rate": Param(200.0, "N·m/s", "probe rate above dwell_fraction after a slip found while "
+                                  "probing", "probe_rate (no dwell); 15 in the whole-vehicle scenarios: one probe "
+                                  "slip per ~17 s at 13 kN·m (docs/control.md)"),
+        "spin_excess": Param(0.0, "m/s", "also a slip when r*omega - v_ref exceeds its own low-pass (spin_mean_time) "
+                             "by this much; 0 = off", "off with exact sensors; 0.1 m/s in the whole-vehicle "
+                             "scenarios: above the creep's rise on a recovery (0.06 m/s at 12 m/s) and the tracked "
+                             "v_ref's noise (docs/control.md)"),
+        "spin_mean_time": Param(0.5, "s", "time constant of that low-pass", "longer than a recovery (0.15 s), "
+                                "shorter than the vehicle's acceleration's change", positive=True),
         "filter_time": Param(0.0, "s", "low-pass time constant of d omega/dt; 0 = none",
                              "none needed with exact sensors"),
         "speed_filter_time": SPEED_FILTER,
@@ -84,7 +137,8 @@ class ObserverPeakSeeking(PerAxleController):
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.filter_time), Derivative(self.settle_filter_time),
-                          speed_reference_filter(self.speed_filter_time, self.speed_tracking_time))
+                          speed_reference_filter(self.speed_filter_time, self.speed_tracking_time),
+                          LowPass(self.spin_mean_time))
 
     def force_estimate(self, m: Measurement, k: int, wheel_acceleration: float) -> float:
         return (m.last_command[k] - self.inertia * wheel_acceleration) / (2.0 * m.wheel_radius[k])
@@ -95,13 +149,38 @@ class ObserverPeakSeeking(PerAxleController):
         explained = max(max(c for _, _, c in recent) - command, 0.0) / (2.0 * radius)  # the command's own fall
         return peak > 0.0 and t_hat < peak - explained - max(self.drop_fraction * peak, self.min_drop)
 
-    def _cut(self, a: "_AxleState", m: Measurement, k: int, torque: float, remember: bool = True) -> None:
+    def spinning(self, excess: float, a: "_AxleState") -> bool:
+        """The wheel runs away from the vehicle: a stick-slip that sets in gradually on a rising command (the
+        T_hat of a 10 ms period, a mean over several 11 Hz slips, then sinks below its recent peak too slowly
+        for the window), seen on the slip speed instead.  Not while settling from a cut (the spin falls)."""
+        return self.spin_excess > 0.0 and not a.holding and excess > self.spin_excess
+
+    def _cut(self, a: "_AxleState", m: Measurement, k: int, torque: float, remember: bool = True,
+             by_force: bool = True) -> None:
+        held_force = 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0)  # 2 r T_hat at the slip [N·m]
         if remember:
-            a.slip_torque = torque
-        a.level = min(self.backoff_factor * torque, 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0))
+            # found by a probe on T_hat, the recovery's fast rise that far behind: the limit, closely
+            a.found_probing = (a.probing and by_force and m.t - a.probe_since >= self.probe_confirm_time - 1e-9)
+            a.slip_torque = min(torque, a.command_before(m.t - self.detection_delay))
+            if a.level is None and self.slip_force_ratio > 0.0:  # out of the demand, onto a patch
+                a.slip_torque = min(a.slip_torque, held_force / self.slip_force_ratio)
+        a.probing = False
+        if a.level is not None and remember and self.dwell_backoff > 0.0:
+            a.level = self.dwell_backoff * a.slip_torque  # the limit is known: M* ~ 0.8 of it re-adheres
+        else:
+            a.level = min(self.backoff_factor * torque, self.force_backoff * held_force)
         a.hold_until = m.t + self.hold_time
         a.holding = True
         a.spin_at_cut = a.spin
+
+    def rise_rate(self, a: "_AxleState") -> float:
+        """Fast back to resume_fraction of the slip torque, probe_rate above; after a slip a probe found (the
+        limit known), probe_rate only up to dwell_fraction and dwell_probe_rate above it [N·m/s]."""
+        if not a.probing:
+            return self.recovery_rate
+        if a.found_probing and a.level >= self.dwell_fraction * a.slip_torque:
+            return self.dwell_probe_rate
+        return self.probe_rate
 
     def axle_command(self, m: Measurement, k: int, a: "_AxleState") -> float:
         demand, t, h = m.demand[k], m.t, self.period
@@ -114,7 +193,12 @@ class ObserverPeakSeeking(PerAxleController):
         t_hat = self.force_estimate(m, k, a.acceleration(t, m.wheel_speed[k]))
         a.spin = m.wheel_radius[k] * m.wheel_speed[k] - a.reference(t, m.vehicle_speed)
         spin_rate = a.spin_rate(t, a.spin)
+        spin_excess = a.spin - a.spin_mean.value if a.spin_mean._t is not None else 0.0  # against the mean so far
+        a.spin_mean(t, a.spin)
         a.recent.append((t, t_hat, m.last_command[k]))
+        a.commands.append((t, m.last_command[k]))
+        while a.commands[0][0] < t - self.detection_delay - self.period - 1e-9:
+            a.commands.popleft()
         while a.recent[0][0] < t - self.detection_window - 1e-9:
             a.recent.popleft()
         if first:  # the derivative needs two samples: no estimate yet
@@ -122,9 +206,13 @@ class ObserverPeakSeeking(PerAxleController):
         if demand <= 0.0:
             a.level = None
             return demand
-        if t >= a.hold_until - 1e-9 and self.slipped(a.recent, m.wheel_radius[k]):
-            # a slip out of adhesion marks the peak; one while still settling from the last cut does not
-            self._cut(a, m, k, m.last_command[k], remember=not a.holding)
+        if (t >= a.hold_until - 1e-9 and abs(m.vehicle_speed) >= self.min_speed
+                and (self.slipped(a.recent, m.wheel_radius[k]) or self.spinning(spin_excess, a))):
+            # a slip out of adhesion marks the peak; one while still settling from the last cut does not.
+            # Seen on T_hat, the peak is where T_hat was highest; seen on the spin (a slow onset), T_hat's
+            # peak is no longer T0 and the command is the bound
+            self._cut(a, m, k, m.last_command[k], remember=not a.holding,
+                      by_force=self.slipped(a.recent, m.wheel_radius[k]))
             a.recent.clear()
             a.recent.append((t, -math.inf, m.last_command[k]))  # a new window starts after the slip
         elif a.holding and t >= a.hold_until - 1e-9 and a.spin > a.spin_at_cut + self.spin_growth:
@@ -133,21 +221,33 @@ class ObserverPeakSeeking(PerAxleController):
             pass  # the spin built up is still being worked off: recovering now would slip again
         elif a.level is not None and t >= a.hold_until - 1e-9:
             a.holding = False
-            rate = self.recovery_rate if a.level < self.resume_fraction * a.slip_torque else self.probe_rate
-            a.level += rate * h
+            if not a.probing and a.level >= self.resume_fraction * a.slip_torque:
+                a.probe_since = t
+            a.probing = a.level >= self.resume_fraction * a.slip_torque
+            a.level += self.rise_rate(a) * h
             if a.level >= demand:
                 a.level = None  # released: the demand passes until the next slip
         return clip_traction(demand if a.level is None else a.level, demand)
 
 
 class _AxleState:
-    def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference):
+    def command_before(self, t: float) -> float:
+        """The command held over the period that ended at the last instant <= t (the oldest kept if none)."""
+        before = [c for tc, c in self.commands if tc <= t + 1e-9]
+        return before[-1] if before else self.commands[0][1]
+
+    def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference, spin_mean: LowPass):
         self.acceleration, self.spin_rate, self.reference = acceleration, spin_rate, reference
+        self.spin_mean = spin_mean  #: low-pass of the measured slip speed [m/s]
         self.no_reading = False  #: the last wheel speed was no reading (base.no_wheel_reading)
         self.spin = 0.0  #: measured slip speed r*omega - v_ref (v_ref low-passed) [m/s]
+        self.commands: deque = deque()  #: (t [s], command [N·m]) over the detection delay
         self.recent: deque = deque()  #: (t [s], T_hat [N], command [N·m]) over the detection window
         self.level: float | None = None  #: torque the law allows [N·m]; None = the demand passes
         self.slip_torque = 0.0  #: command at the last detected slip [N·m]
         self.hold_until = -math.inf  #: [s]
         self.holding = False  #: in a hold after a cut (until its first recovery step)
         self.spin_at_cut = 0.0  #: measured slip speed at the cut [m/s]
+        self.probing = False  #: rising at the probe rate (above the resume fraction)
+        self.probe_since = -math.inf  #: when the probe started [s]
+        self.found_probing = False  #: the last slip remembered was found while probing

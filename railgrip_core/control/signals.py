@@ -34,7 +34,8 @@ class Derivative:
 
 class LowPass:
     """First-order low-pass of time constant `tau` [s] on a sampled signal, the lag discretised exactly for each
-    interval; starts at the first value; `tau` = 0 passes the signal unchanged."""
+    interval; starts at the first value; `tau` = 0 passes the signal unchanged.  `rate` is the output's
+    backward difference over the last interval (0 at the first value), as the ramp tracker has one."""
 
     def __init__(self, tau: float = 0.0):
         self.tau = float(tau)
@@ -42,13 +43,16 @@ class LowPass:
 
     def reset(self) -> None:
         self._t: float | None = None
-        self.value = 0.0
+        self.value = self.rate = 0.0
 
     def __call__(self, t: float, x: float) -> float:
+        before = self.value
         if self._t is None or self.tau <= 0.0:
             self.value = x
         elif t > self._t:
             self.value += (x - self.value) * (1.0 - math.exp(-(t - self._t) / self.tau))
+        if self._t is not None and t > self._t:
+            self.rate = (self.value - before) / (t - self._t)
         self._t = t
         return self.value
 

@@ -2,10 +2,11 @@
 # 16 kN·m per axle demanded from 1 m/s (above the patch's limit), under slip_speed.
 # Sensors as a real unit has them: a 100-pulse tooth wheel per axle (edge timing; railway practice 60-300) and
 # a speed reference with 1 % noise (a 24 GHz Doppler radar, anchors.md "Sensors"; a trailer axle's tooth
-# wheel would be better than that, so 1 % is the harder case).  18 s: the last axle (70.5 m back) meets the
-# patch at ~13 s and has ~5 s on it.  200 Hz publish rate keeps the 8 bags under 25 MB; control runs at 100 Hz.
+# wheel would be better than that, so 1 % is the harder case).  24 s: the last axle (70.5 m back) meets the
+# patch at ~14.5 s and has ~9 s on it, the leading one leaves it at ~22.8 s (200 m); longer, the drive reaches its
+# 500 kW limit at ~16.5 m/s.  200 Hz publish rate keeps the 8 bags under 35 MB; control runs at 100 Hz.
 parameters: ../../emu_bo2222bo.yaml
-duration: 18.0                # [s]
+duration: 24.0                # [s] (18 s before: the rear bogie had < 2 s on the patch)
 physics_rate: 10000.0         # [Hz]
 publish_rate: 200.0           # [Hz]
 initial_state: {vehicle_speed: 1.0, wheel_speed: 2.380952380952381, tangential_force: 0.0}   # omega = v / r
@@ -16,7 +17,7 @@ drive: {time_constant: 0.02, max_power: 500000.0}   # [s], [W] per axle
 track:
   - {from: 20.0, to: 200.0, factor: 0.6}            # wet patch [m]: T0 13.2 kN, limit ~12.9 kN·m
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
-torque: [[0.0, 0.0], [0.5, 16000.0], [18.0, 16000.0]]   # driver's demand per axle [s, N·m]
+torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
 controller: {type: slip_speed, rate: 100.0, speed_tracking_time: 0.3, slip_ratio: 0.025}
 # slip_ratio 0.025: the wet patch's creep peak is 2 alpha T0 = 2.6 % (the default 4.2 % is above it and the
 # contact stick-slips at the set point); the same setting on the leaves patch (peak 0.84 %) is still above it.
