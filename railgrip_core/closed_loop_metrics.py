@@ -47,6 +47,15 @@ def run_driver_demand(run) -> np.ndarray:
     return _held(run, series)
 
 
+def run_controller(run) -> dict | None:
+    """The `controller:` mapping a vehicle run was made with, or None (open loop): the batch path records it
+    in the provenance, the live sim (`railgrip run`) in the scenario it records."""
+    found = run.provenance.get("controller")
+    if found is None:
+        found = (run.scenario or {}).get("controller")
+    return found
+
+
 def run_axle_params(run) -> list[ModelParams]:
     """Each axle's parameters from a vehicle run's provenance."""
     from .vehicle_resim import vehicle_from_record
@@ -57,12 +66,19 @@ def run_axle_params(run) -> list[ModelParams]:
 
 def run_closed_loop_metrics(run) -> list[list[AxleMetrics]]:
     """`vehicle_axle_metrics` of a loaded vehicle bag (railgrip_core.testing.load_run).  The demand is the
-    recorded `traction_demand`, or, in an open-loop run, the applied commands' source: the scenario's `torque`
+    recorded `traction_demand`, or, in a controlled run recorded live without it, the scenario's `torque` table
+    (its mean over each period, as `railgrip drive` sends it), or, in an open-loop run, the applied commands'
+    source: the scenario's `torque`
     table, as recorded on `torque_cmd` (a node's run) or from the provenance (a batch run: its mean over each
     period, as `railgrip drive` sends it)."""
     axles = [run.axle(k) for k in range(1, run.n_axles + 1)]
     if demand_series(run) is not None:
         demand = np.column_stack([run_driver_demand(run)] * run.n_axles)
+    elif run_controller(run) is not None:
+        # a live run (`railgrip run`): the sim records the controller's commands, not the driver's demand, and
+        # the driver sent the scenario's `torque` table as the mean over each period (bit for bit the batch
+        # run's recorded `traction_demand`, bags/README.md)
+        demand = np.column_stack([_scenario_demand(run)] * run.n_axles)
     elif all(len(a.torque_cmd) for a in axles):
         demand = np.column_stack([_held(run, a.torque_cmd) for a in axles])
     else:

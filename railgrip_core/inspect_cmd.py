@@ -63,7 +63,9 @@ def report(path: str) -> dict:
     vehicles, dropped = vehicle_reports(run)  # a vehicle-layout bag is reported per axle instead
     if vehicles:
         out["vehicles"], out["notes"] = vehicles, notes + dropped
-        if any(name.endswith("/traction_demand") for name in run.topics):
+        if (any(name.endswith("/traction_demand") for name in run.topics)
+                or ((out.get("provenance") or {}).get("scenario") or {}).get("controller") is not None):
+            # (a live controlled run records no traction_demand; its scenario names the controller)
             out["closed_loop"] = closed_loop_report(path)
     needed = ("slip_state", "applied_torque", "tangential_force")
     series = [run.first(k) for k in needed]

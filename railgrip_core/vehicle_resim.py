@@ -110,6 +110,7 @@ def _advance_with_changes(plant: Plant, demands: np.ndarray, per: int, changes) 
 def _closed_loop(run, plant: Plant, duration: float) -> VehicleSamples:
     """The controlled run again: the recorded controller around the plant, driven by the scenario's `torque`."""
     from .control import controller_from_mapping, with_physical_constants
+    from .closed_loop_metrics import run_controller
     from .control.loop import profile_demand, run_closed_loop
     from .errors import ParameterError
 
@@ -118,7 +119,7 @@ def _closed_loop(run, plant: Plant, duration: float) -> VehicleSamples:
         raise BagError(run.path, "provenance has a controller but no scenario torque table: use input='commands'")
     axle_params = [a.params for a in plant.vehicle.axles]
     try:
-        controller = controller_from_mapping(with_physical_constants(run.provenance["controller"], axle_params))
+        controller = controller_from_mapping(with_physical_constants(run_controller(run), axle_params))
     except ParameterError as err:
         raise BagError(run.path, f"recorded controller cannot be rebuilt: {err}") from None
     result = run_closed_loop(plant, controller, profile_demand(TorqueProfile.from_pairs(scenario["torque"]),
@@ -135,7 +136,8 @@ def resimulate_vehicle(run, input: str = "scenario") -> VehicleSamples:
     period_ns = rate_to_period_ns(publish, "publish_rate")
     n_periods = int(run.time_ns[-1] // period_ns)
     n_steps = n_periods * per
-    if input == "scenario" and run.provenance.get("controller") is not None:
+    from .closed_loop_metrics import run_controller
+    if input == "scenario" and run_controller(run) is not None:  # batch provenance or a live run's scenario
         full = _closed_loop(run, plant, n_periods / publish)
         k = run.time_ns // period_ns - 1
         return VehicleSamples(*(getattr(full, f)[k] for f in VehicleSamples.__dataclass_fields__))
