@@ -1,5 +1,5 @@
-"""The whole-vehicle table of docs/control.md, measured from the controlled bags (bags/control/, recorded from
-config/scenarios/control/ by `railgrip simulate`):
+"""The whole-vehicle table of docs/control.md, measured from the controlled bags (bags/control/, recorded live from
+config/scenarios/control/ by `railgrip run`, bit for bit what `railgrip simulate` gives):
 
     python -m railgrip_core.control.bag_study [BAG ...]        # default: bags/control/*.mcap
     python -m railgrip_core.control.bag_study --plot OUT.png OPEN_LOOP_BAG CONTROLLED_BAG

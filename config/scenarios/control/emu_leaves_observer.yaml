@@ -28,4 +28,4 @@ controller:
 # The wet patch's dwelling settings (emu_wet_observer.yaml, docs/control.md) with two changes for the leaf film,
 # where T01 = 0.4 T0: re-adhesion needs M < M* ~ 0.7 of the limit, so the cuts go to 0.65 (0.75 keeps it
 # slipping), and the drop T0 -> T01 is 2.5 kN, so min_drop is 800 N (2000 N sees only part of the slips).
-# With the wet settings unchanged the leaf film stick-slips 3-7 s per axle (measured, docs/control.md).
+# With the wet settings unchanged the leaf film stick-slips 2.9-6.8 s per axle (measured, docs/control.md).
