@@ -117,8 +117,8 @@ class ObserverPeakSeeking(PerAxleController):
                            "per 10 ms control period below 2 pi r rate / pulses = 2.6 m/s (docs/control.md)"),
         "dwell_fraction": Param(0.95, "-", "after a slip found while probing, recovery goes up to this fraction "
                                 "of the slip torque", "resume_fraction (no dwell); 0.98 in the whole-vehicle "
-                                "scenarios: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the vehicle's "
-                                "acceleration (docs/control.md)",
+                                "scenarios: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the "
+                                "vehicle's acceleration (docs/control.md)",
                                 maximum=1.0),
         "dwell_probe_rate": Param(200.0, "N·m/s", "probe rate above dwell_fraction after a slip found while "
                                   "probing", "probe_rate (no dwell); 15 in the whole-vehicle scenarios: one probe "
@@ -209,8 +209,7 @@ class ObserverPeakSeeking(PerAxleController):
         if (t >= a.hold_until - 1e-9 and abs(m.vehicle_speed) >= self.min_speed
                 and (self.slipped(a.recent, m.wheel_radius[k]) or self.spinning(spin_excess, a))):
             # a slip out of adhesion marks the peak; one while still settling from the last cut does not.
-            # Seen on T_hat, the peak is where T_hat was highest; seen on the spin (a slow onset), T_hat's
-            # peak is no longer T0 and the command is the bound
+            # Seen only on the spin (a slow onset), it came late: no probe's mark of the limit
             self._cut(a, m, k, m.last_command[k], remember=not a.holding,
                       by_force=self.slipped(a.recent, m.wheel_radius[k]))
             a.recent.clear()
@@ -231,11 +230,6 @@ class ObserverPeakSeeking(PerAxleController):
 
 
 class _AxleState:
-    def command_before(self, t: float) -> float:
-        """The command held over the period that ended at the last instant <= t (the oldest kept if none)."""
-        before = [c for tc, c in self.commands if tc <= t + 1e-9]
-        return before[-1] if before else self.commands[0][1]
-
     def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference, spin_mean: LowPass):
         self.acceleration, self.spin_rate, self.reference = acceleration, spin_rate, reference
         self.spin_mean = spin_mean  #: low-pass of the measured slip speed [m/s]
@@ -251,3 +245,8 @@ class _AxleState:
         self.probing = False  #: rising at the probe rate (above the resume fraction)
         self.probe_since = -math.inf  #: when the probe started [s]
         self.found_probing = False  #: the last slip remembered was found while probing
+
+    def command_before(self, t: float) -> float:
+        """The command held over the period that ended at the last instant <= t (the oldest kept if none)."""
+        before = [c for tc, c in self.commands if tc <= t + 1e-9]
+        return before[-1] if before else self.commands[0][1]
