@@ -14,6 +14,7 @@ import numpy as np
 from .analysis import AxleMetrics, axle_metrics, holding_torque
 from .errors import BagError
 from .params import ModelParams
+from .recording import run_controller
 
 
 def vehicle_axle_metrics(axle_params: Sequence[ModelParams], t, vehicle_speed, demand, wheel_speed, force,
@@ -45,15 +46,6 @@ def run_driver_demand(run) -> np.ndarray:
     if series is None or len(series.values) == 0:
         raise BagError(run.path, "has no `traction_demand`: not a controlled vehicle run")
     return _held(run, series)
-
-
-def run_controller(run) -> dict | None:
-    """The `controller:` mapping a vehicle run was made with, or None (open loop): the batch path records it
-    in the provenance, the live sim (`railgrip run`) in the scenario it records."""
-    found = run.provenance.get("controller")
-    if found is None:
-        found = (run.scenario or {}).get("controller")
-    return found
 
 
 def run_axle_params(run) -> list[ModelParams]:

@@ -237,3 +237,12 @@ def recorded_parameter_changes(path: str, metadata: Mapping[str, Mapping[str, st
                 raise BagError(path, f"metadata record {name!r} is not a parameter change") from None
             out.append((t_ns, values))
     return sorted(out, key=lambda item: item[0])
+
+
+def run_controller(run) -> dict | None:
+    """The `controller:` mapping a vehicle run was made with, or None (open loop): the batch path records it
+    in the provenance, the live sim (`railgrip run`) in the scenario it records."""
+    found = run.provenance.get("controller")
+    if found is None:
+        found = (run.scenario or {}).get("controller")
+    return found

@@ -23,7 +23,7 @@ import numpy as np
 from .errors import BagError, ScenarioError
 from .params import ModelParams
 from .plant import Plant
-from .recording import recorded_parameter_changes
+from .recording import recorded_parameter_changes, run_controller
 from .profiles import TorqueProfile
 from .solver import rate_to_period_ns, steps_per_sample
 from .vehicle import Wheelset, Vehicle, VehicleState
@@ -110,7 +110,6 @@ def _advance_with_changes(plant: Plant, demands: np.ndarray, per: int, changes) 
 def _closed_loop(run, plant: Plant, duration: float) -> VehicleSamples:
     """The controlled run again: the recorded controller around the plant, driven by the scenario's `torque`."""
     from .control import controller_from_mapping, with_physical_constants
-    from .closed_loop_metrics import run_controller
     from .control.loop import profile_demand, run_closed_loop
     from .errors import ParameterError
 
@@ -136,7 +135,6 @@ def resimulate_vehicle(run, input: str = "scenario") -> VehicleSamples:
     period_ns = rate_to_period_ns(publish, "publish_rate")
     n_periods = int(run.time_ns[-1] // period_ns)
     n_steps = n_periods * per
-    from .closed_loop_metrics import run_controller
     if input == "scenario" and run_controller(run) is not None:  # batch provenance or a live run's scenario
         full = _closed_loop(run, plant, n_periods / publish)
         k = run.time_ns // period_ns - 1

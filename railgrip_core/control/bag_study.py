@@ -21,7 +21,7 @@ HEADER = ("| bag | axle | interval [s] | utilisation | slip events | longest sti
 
 
 def controller_name(run) -> str:
-    from ..closed_loop_metrics import run_controller
+    from ..recording import run_controller
     ctrl = run_controller(run)
     return "open loop" if ctrl is None else str(ctrl.get("type"))
 
