@@ -60,6 +60,7 @@ from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC,
                                   STATE_TOPICS, command_topic, vehicle_topics)
 
 from .axle_command import AxleCommand, CommandCounts, report_counts  # noqa: F401  (CommandCounts: public here)
+from .command_intake import CommandIntake
 from .conversions import COMMAND_QOS, STATE_QOS, StartupError
 from .realtime import raise_threads
 from .stopping import no_bag_line
@@ -178,7 +179,10 @@ class SimNode(Node):
         # Last: commands that arrive before the executor spins wait in the reader's history, and opening the bag
         # (its writer process) takes ~0.5 s; what overflowed then has no earlier number to show a gap against
         # (CommandCounts), so that wait is kept out of the command path.
-        self._command_subs = [self.create_subscription(Float64, topic, self._on_command_of(i), COMMAND_QOS, raw=True)
+        # Free-running, the loop takes them itself right before each step (command_intake.py: off the executor).
+        self._intake = CommandIntake()
+        self._command_subs = [self.create_subscription(Float64, topic, self._on_command_of(i), COMMAND_QOS, raw=True,
+                                                       callback_group=self._intake)
                               for i, topic in enumerate(self._command_topics)]
         self._thread = threading.Thread(target=self._loop, name="railgrip-loop", daemon=True)
 
@@ -287,22 +291,29 @@ class SimNode(Node):
             self._take_commands([(data, info)], axle)
         return on_command
 
+    @property
+    def loop_takes_commands(self) -> bool:
+        """Whether the loop thread takes the commands now (free-running), not the executor (command_intake.py)."""
+        return self._intake.loop_takes
+
     def drain_commands(self, limit: int = 10000) -> int:
-        """Take the commands DDS already holds, up to `limit`, without the executor (call it from the executor's
-        thread, after spin_once).  The executor spends ~0.1-0.5 ms per callback on this machine, so alone it takes
-        only ~2000 commands/s and a faster controller overflows the reader's history (bench/bench_flood.py);
-        a direct take is the same rcl call without the task machinery, and the burst is handled under one lock."""
+        """Take the commands DDS already holds, up to `limit` per axle, without the executor: the loop before each
+        free-running step, the executor's thread after spin_once otherwise.  The executor spends ~0.1-0.5 ms per
+        callback on this machine, so alone it takes only ~2000 commands/s and a faster controller overflows the
+        reader's history (bench/bench_flood.py); a direct take is the same rcl call without the task machinery,
+        and the burst is handled under one lock (and under the intake's lock: in order, whoever takes)."""
         total = 0
         for axle, sub in enumerate(self._command_subs):
             batch = []
-            with sub.handle:
-                while len(batch) < limit:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if taken is None:
-                        break
-                    batch.append(taken)
-            if batch:
-                self._take_commands(batch, axle)
+            with self._intake.lock:
+                with sub.handle:
+                    while len(batch) < limit:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        batch.append(taken)
+                if batch:
+                    self._take_commands(batch, axle)
             total += len(batch)
         return total
 
@@ -418,6 +429,9 @@ class SimNode(Node):
         topics = (vehicle_sample_topics(len(self._axles), self.get_namespace()) if vehicle
                   else sample_topics(self.get_namespace()))
         assert len(topics) == len(pubs)
+        # The applied torque first (a command's first visible effect, what a controller waits for), /clock still
+        # last; the bag keeps the order of `topics`.
+        publish_order = sorted(range(len(pubs)), key=lambda i: not topics[i].endswith("applied_torque"))
         bag = self.sink
         channels = [bag.channel(topic) for topic in topics] if bag else []
         next_diag = time.monotonic()
@@ -435,6 +449,9 @@ class SimNode(Node):
                     self._cond.wait(_RESEND_CLOCK)
                     self._rebase = True
                     resend = not self._paused and not self._ready(waiting_start)
+            # free-running, the loop takes the commands itself right before each step; while it waits for one (or
+            # in lock-step) the executor does, and wakes it (command_intake.py)
+            self._intake.loop_takes = not (blocked or lockstep)
             if blocked:
                 if resend and not self._stop.is_set():
                     self._publish_clock(self.sim.time_ns)  # for a driver that joined late
@@ -451,6 +468,8 @@ class SimNode(Node):
                     break
                 late = time.monotonic_ns() - deadline
                 self._stats.lateness(late, late > period / rtf)
+            if not lockstep:
+                self.drain_commands()
             with self._lock:
                 if lockstep:
                     for axle in self._axles:
@@ -473,8 +492,8 @@ class SimNode(Node):
                 payloads = sample_payloads(t_ns, float(out.wheel_speed[0]), float(out.vehicle_speed[0]),
                                            float(out.tangential_force[0]), float(out.slip_velocity[0]), slipped,
                                            float(out.applied_torque[0]))
-            for pub, data in zip(pubs, payloads):
-                pub.publish(data)
+            for i in publish_order:
+                pubs[i].publish(payloads[i])
             self._stats.tick(time.monotonic_ns(), slipped)
             if bag is not None:
                 bag.write_period(t_ns, channels, payloads)  # one non-blocking write to the bag's process
@@ -673,7 +692,9 @@ def main(args: list[str] | None = None) -> int:
         try:
             while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)
-                if node.drain_commands():  # a burst: let the next one gather instead of taking the GIL per command
+                # a burst: let the next one gather instead of taking the GIL per command (free-running, the loop
+                # takes them)
+                if not node.loop_takes_commands and node.drain_commands():
                     time.sleep(_BURST_PAUSE)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
