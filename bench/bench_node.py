@@ -82,7 +82,7 @@ print(late, ticks, flush=True)
 # The sampling floor, measured: the latest `sampled_in` republished on `sampled_out` by a loop thread paced like
 # the sim's (SimNode._run: an absolute schedule, tick k due at start + k * period, Event.wait until then; at
 # SCHED_FIFO N, the process's other threads at N-1 by railgrip_ros.realtime.raise_threads; the sim's GIL switch
-# interval) that takes what DDS holds right before each publish, as the sim's loop does (SimNode.take_commands:
+# interval) that takes what DDS holds right before each publish, as the sim's loop does (SimNode.drain_commands:
 # the same rcl take, no executor).  No physics, one publish per tick: what the sim costs beyond this is its own.
 SAMPLED_ECHO = r"""
 import sys, threading, time

@@ -10,8 +10,11 @@ command); out the vehicle layout of railgrip_core.topics.vehicle_topics, `joint_
 Design
 * One loop thread does the work of a tick: advance the core by one publish period (physics_rate/publish_rate
   steps of exactly dt each), publish the period's outputs, all stamped with the end of the period, and hand them
-  to the bag writer's queue.  The executor thread only takes commands, services and parameter changes, which
-  touch the simulator under a lock the loop holds across a tick: every change lands on a step boundary.
+  to the bag writer's queue (applied_torque published first, /clock last).  Free-running, the loop takes the
+  torque commands itself right before each step (command_intake.py: the executor's dispatch was the largest
+  part of the command-to-state time); the executor thread takes services, parameter changes, and the commands
+  in lock-step or while the loop waits for one.  All of them touch the simulator under a lock the loop holds
+  across a tick: every change lands on a step boundary.
 * Pacing by an absolute schedule: tick j after the anchor (start, resume, or a change of real_time_factor) is
   due at anchor_wall + j * period / real_time_factor, so lateness never accumulates; a late tick runs at once
   (ticks are never skipped, sim time stays an exact count of dt), and one that starts more than one period
