@@ -276,6 +276,25 @@ def test_parameters_invalid_values_rejected_valid_ones_applied(graph, sim):
     assert len(changes) == 1  # the accepted change is in the bag, the rejected ones are not
 
 
+def test_a_burst_of_commands_keeps_its_order(graph, sim):
+    """Free-running, the loop takes the commands itself right before each step, and the executor may hold a
+    take of its own in flight (railgrip_ros/command_intake.py): a burst sent back to back is recorded in the
+    order sent, and the applied torque moves only forward through it (latest wins, never an older one after a
+    newer one) to its last value."""
+    proc = sim()
+    values = [1000.0 + 10.0 * k for k in range(60)]  # fewer than COMMAND_QOS.depth: none may be dropped
+    for value in values:
+        send(graph, value)
+    graph.seen_value("applied_torque", values[-1])
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    run = read_bag(proc.bag)
+    assert run["torque_cmd"].values.tolist() == values
+    applied = [v for v in run["applied_torque"].values.tolist() if v != 0.0]  # 0.0: held before the burst
+    order = [values.index(v) for v in applied]
+    assert order == sorted(order) and order[-1] == len(values) - 1
+
+
 def test_timeout_ramps_the_torque_to_zero(graph, sim):
     proc = sim("command_timeout:=0.2", "timeout_ramp_rate:=40000.0")
     send(graph, 20000.0)
