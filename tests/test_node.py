@@ -23,6 +23,7 @@ import pytest
 from conftest import PARAMS, needs_ros, output, wait_for
 from railgrip_core.analysis import quasi_static_threshold
 from railgrip_core.bag import BagRecoveryWarning, read_bag
+from railgrip_core.errors import BagError
 from railgrip_core.params import load_params_file
 
 pytestmark = [needs_ros, pytest.mark.ros]
@@ -431,10 +432,25 @@ def test_sigkill_of_the_node_leaves_a_finished_bag(graph, sim):
     assert run["torque_cmd"].values.tolist() == [8000.0]
 
 
+def _recovered_commands(path) -> list[float]:
+    """The torque_cmd values in the complete chunks of a bag still being written ([] before there are any)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BagRecoveryWarning)
+        try:
+            return read_bag(path)["torque_cmd"].values.tolist()
+        except (BagError, KeyError):
+            return []
+
+
 def test_sigkill_of_the_bag_writer_leaves_a_recoverable_bag(graph, sim):
     proc = sim()
+    n = graph.count("/clock")  # counted from the send: the fixture's wait may already have seen 1.5 s of them
     send(graph, 8000.0)
-    wait_for(lambda: len(graph.values("/clock")) > 1500, "1.5 s of samples (several closed chunks)")
+    wait_for(lambda: len(graph.values("/clock")) > n + 1500, "1.5 s of samples after the command (closed chunks)")
+    # the kill must find the command in a closed chunk (the writer process may lag the sim under load): one
+    # flake in 6 runs on main killed it before the command's chunk was on disk
+    wait_for(lambda: _recovered_commands(proc.bag) == [8000.0], "the command in a complete chunk of the bag",
+             period=0.2, proc=proc)
     for pid in _children(proc.pid) + [proc.pid]:
         os.kill(pid, signal.SIGKILL)
     proc.wait(30)
