@@ -23,6 +23,7 @@ import pytest
 from conftest import PARAMS, needs_ros, output, wait_for
 from railgrip_core.analysis import quasi_static_threshold
 from railgrip_core.bag import BagRecoveryWarning, read_bag
+from railgrip_core.errors import BagError
 from railgrip_core.params import load_params_file
 
 pytestmark = [needs_ros, pytest.mark.ros]
@@ -276,6 +277,25 @@ def test_parameters_invalid_values_rejected_valid_ones_applied(graph, sim):
     assert len(changes) == 1  # the accepted change is in the bag, the rejected ones are not
 
 
+def test_a_burst_of_commands_keeps_its_order(graph, sim):
+    """Free-running, the loop takes the commands itself right before each step, and the executor may hold a
+    take of its own in flight (railgrip_ros/command_intake.py): a burst sent back to back is recorded in the
+    order sent, and the applied torque moves only forward through it (latest wins, never an older one after a
+    newer one) to its last value."""
+    proc = sim()
+    values = [1000.0 + 10.0 * k for k in range(60)]  # fewer than COMMAND_QOS.depth: none may be dropped
+    for value in values:
+        send(graph, value)
+    graph.seen_value("applied_torque", values[-1])
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    run = read_bag(proc.bag)
+    assert run["torque_cmd"].values.tolist() == values
+    applied = [v for v in run["applied_torque"].values.tolist() if v != 0.0]  # 0.0: held before the burst
+    order = [values.index(v) for v in applied]
+    assert order == sorted(order) and order[-1] == len(values) - 1
+
+
 def test_timeout_ramps_the_torque_to_zero(graph, sim):
     proc = sim("command_timeout:=0.2", "timeout_ramp_rate:=40000.0")
     send(graph, 20000.0)
@@ -412,10 +432,25 @@ def test_sigkill_of_the_node_leaves_a_finished_bag(graph, sim):
     assert run["torque_cmd"].values.tolist() == [8000.0]
 
 
+def _recovered_commands(path) -> list[float]:
+    """The torque_cmd values in the complete chunks of a bag still being written ([] before there are any)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BagRecoveryWarning)
+        try:
+            return read_bag(path)["torque_cmd"].values.tolist()
+        except (BagError, KeyError):
+            return []
+
+
 def test_sigkill_of_the_bag_writer_leaves_a_recoverable_bag(graph, sim):
     proc = sim()
+    n = graph.count("/clock")  # counted from the send: the fixture's wait may already have seen 1.5 s of them
     send(graph, 8000.0)
-    wait_for(lambda: len(graph.values("/clock")) > 1500, "1.5 s of samples (several closed chunks)")
+    wait_for(lambda: len(graph.values("/clock")) > n + 1500, "1.5 s of samples after the command (closed chunks)")
+    # the kill must find the command in a closed chunk (the writer process may lag the sim under load): one
+    # flake in 6 runs on main killed it before the command's chunk was on disk
+    wait_for(lambda: _recovered_commands(proc.bag) == [8000.0], "the command in a complete chunk of the bag",
+             period=0.2, proc=proc)
     for pid in _children(proc.pid) + [proc.pid]:
         os.kill(pid, signal.SIGKILL)
     proc.wait(30)
