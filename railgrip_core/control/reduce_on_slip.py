@@ -35,7 +35,7 @@ import math
 
 from .base import (SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
                    no_wheel_reading)
-from .signals import Derivative, speed_reference_filter
+from .signals import Derivative, LowPass, speed_reference_filter
 
 
 class ReduceOnSlip(PerAxleController):
@@ -61,6 +61,24 @@ class ReduceOnSlip(PerAxleController):
                                     "1.125-2.0; gentler here, see docs/control.md", minimum=1.0),
         "min_fraction": Param(0.025, "-", "the cap never falls below this fraction of the demand",
                               "OpenBVE (0.025)", maximum=1.0),
+        "release_slip_fraction": Param(1.0, "-", "after a detected slip, release only once r*omega - v_ref has "
+                                       "fallen below this fraction of the slip speed threshold (hysteresis)",
+                                       "1 = no hysteresis (OpenBVE); < 1: the spin built up must be worked off "
+                                       "before the contact can re-adhere (docs/model.md)", positive=True,
+                                       maximum=1.0),
+        "release_filter_time": Param(0.0, "s", "low-pass time constant of r*omega - v_ref for the release test; "
+                                     "0 = none", "none needed with exact sensors; ~0.1 s against tooth-wheel "
+                                     "and radar noise"),
+        "recut_slip_acceleration": Param(0.0, "m/s^2", "after a detected slip and until its spin is worked off "
+                                         "(only with release_slip_fraction < 1), cut again every update_interval "
+                                         "while the low-passed slip speed (release_filter_time) rises faster than "
+                                         "this", "0: a spin still growing means M is above M* ~ 0.8 of the limit, "
+                                         "where a first cut can leave it below the detection (docs/control.md)",
+                                         minimum=-1e9),
+        "restore_fraction": Param(0.0, "-", "the first release after a slip's spin is worked off raises the cap "
+                                  "at once to this fraction of the command at which the slip was detected",
+                                  "0 = off (OpenBVE's plain staged release); 0.8 on the wet patch: back near the "
+                                  "limit the slip showed without x1.02 steps up from a deep cut", maximum=1.0),
         "slip_filter_time": Param(0.0, "s", "low-pass time constant of the slip acceleration; 0 = none",
                                   "none needed with exact sensors; ~ a few control periods with a tooth wheel"),
         "speed_filter_time": SPEED_FILTER,
@@ -68,11 +86,21 @@ class ReduceOnSlip(PerAxleController):
     }
 
     def new_axle(self) -> "_AxleState":
-        return _AxleState(Derivative(self.slip_filter_time), speed_reference_filter(self.speed_filter_time, self.speed_tracking_time))
+        return _AxleState(Derivative(self.slip_filter_time),
+                          speed_reference_filter(self.speed_filter_time, self.speed_tracking_time),
+                          LowPass(self.release_filter_time))
+
+    def slip_speed_limit(self, m: Measurement) -> float:
+        """The slip speed threshold at the measured vehicle speed [m/s]."""
+        return self.slip_speed_threshold + self.slip_ratio_threshold * abs(m.vehicle_speed)
 
     def slipping(self, m: Measurement, k: int, v_s: float, slip_rate: float) -> bool:
-        return (slip_rate > self.slip_acceleration_threshold
-                or v_s > self.slip_speed_threshold + self.slip_ratio_threshold * abs(m.vehicle_speed))
+        return slip_rate > self.slip_acceleration_threshold or v_s > self.slip_speed_limit(m)
+
+    def spin_worked_off(self, m: Measurement, a: "_AxleState", v_s_filtered: float) -> bool:
+        """The release test on the slip speed: below `release_slip_fraction` of the threshold (always true at 1,
+        as the slip test has just said v_s is below the threshold)."""
+        return self.release_slip_fraction >= 1.0 or v_s_filtered <= self.release_slip_fraction * self.slip_speed_limit(m)
 
     def axle_command(self, m: Measurement, k: int, a: "_AxleState") -> float:
         demand, t = m.demand[k], m.t
@@ -81,14 +109,27 @@ class ReduceOnSlip(PerAxleController):
             a.slip_rate.reset()
         a.no_reading = no_wheel_reading(m, k)
         slip_rate = a.slip_rate(t, v_s)
+        v_s_filtered = a.release_speed(t, v_s)
         if self.slipping(m, k, v_s, slip_rate):
+            if not a.latched:  # a new slip: remember the command it happened at
+                a.latched, a.slip_command = True, m.last_command[k]
             if a.cap is None or t - a.last_cut >= self.update_interval - 1e-9 * self.update_interval:
                 a.cap = max(self.reduction_factor * m.last_command[k], self.min_fraction * max(demand, 0.0))
                 a.last_cut = t
             a.last_slip = a.last_release = t
+        elif a.latched and not self.spin_worked_off(m, a, v_s_filtered):
+            # no longer detected, but the spin is not worked off: a cut still above M* lets it grow slowly
+            if (a.release_speed.rate > self.recut_slip_acceleration
+                    and t - a.last_cut >= self.update_interval - 1e-9 * self.update_interval):
+                a.cap = max(self.reduction_factor * m.last_command[k], self.min_fraction * max(demand, 0.0))
+                a.last_cut = t
         elif (a.cap is not None and slip_rate <= self.stable_slip_acceleration
+              and self.spin_worked_off(m, a, v_s_filtered)
               and t - a.last_release >= self.release_interval - 1e-9 * self.release_interval):
             a.cap *= self.release_multiplier
+            if self.restore_fraction > 0.0 and a.slip_command is not None:  # the first release after a slip
+                a.cap = max(a.cap, self.restore_fraction * a.slip_command)
+            a.latched, a.slip_command = False, None
             a.last_release = t
             if a.cap >= demand:
                 a.cap = None
@@ -98,8 +139,10 @@ class ReduceOnSlip(PerAxleController):
 
 
 class _AxleState:
-    def __init__(self, slip_rate: Derivative, reference):
-        self.slip_rate, self.reference = slip_rate, reference
+    def __init__(self, slip_rate: Derivative, reference, release_speed: LowPass):
+        self.slip_rate, self.reference, self.release_speed = slip_rate, reference, release_speed
         self.no_reading = False  #: the last wheel speed was no reading (base.no_wheel_reading)
         self.cap: float | None = None  #: torque cap [N·m]; None = released (the demand passes)
+        self.latched = False  #: a slip was detected and its spin is not yet worked off
+        self.slip_command: float | None = None  #: the command when the latched slip was detected [N·m]
         self.last_cut = self.last_slip = self.last_release = -math.inf  #: [s]

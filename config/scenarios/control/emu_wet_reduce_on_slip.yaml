@@ -18,7 +18,17 @@ track:
   - {from: 20.0, to: 200.0, factor: 0.6}            # wet patch [m]: T0 13.2 kN, limit ~12.9 kN·m
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
 torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
-controller: {type: reduce_on_slip, rate: 100.0, speed_tracking_time: 0.3, slip_filter_time: 0.05}
+controller: {type: reduce_on_slip, rate: 100.0, speed_tracking_time: 0.3, slip_filter_time: 0.05,
+             slip_acceleration_threshold: 1.0, slip_ratio_threshold: 0.045,
+             release_slip_fraction: 0.5, release_filter_time: 0.1, restore_fraction: 0.8}
 # speed_tracking_time: v_ref through a ramp tracker (0.3 s: 1 % radar noise down to ~0.2 %, no lag while
 # accelerating); slip_filter_time: 50 ms on the slip acceleration (tooth-wheel edge timing at 26 ms per pulse at
-# 1 m/s).  Other parameters: the defaults (docs/control.md).
+# 1 m/s).  Detection tuned to the patch: the wet creep peak is 2.6 % of v, so slip_ratio_threshold 0.045 (the
+# default 0.06 is for the dry rail's 4.5 %; the dry creep under 16 kN·m is 3.3-3.4 %, measured, still below) and
+# slip_acceleration_threshold 1.0 m/s^2 (1.5 let the slip speed climb 0.3 -> 0.8 m/s before the cut).
+# release_slip_fraction 0.5 / release_filter_time 0.1 s: no release until r*omega - v_ref (low-passed) is below half
+# the threshold, i.e. the spin is worked off; meanwhile the cap is cut again every 50 ms while that slip speed
+# still rises (recut_slip_acceleration, default 0): a first cut to 0.64-0.87 of the limit stays above M* ~ 0.8
+# and stick-slipped 1-3 s undetected.  restore_fraction 0.8: the first release after a slip returns at once to
+# 0.8 of the command the slip began at (x1.02 per 0.3 s from a deep cut took ~6 s).  Other parameters: the
+# defaults (docs/control.md).
