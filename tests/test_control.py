@@ -223,6 +223,36 @@ def test_the_observer_takes_no_t_hat_dip_for_a_slip_below_min_speed():
     assert min(commands(5.0)) < 0.8 * 15000.0  # the same dip above min_speed: a cut
 
 
+def reduce_on_slip_caps(slip_speeds, **params):
+    """reduce_on_slip's commands (demand 15 kN·m, v_ref 5 m/s, 100 Hz) for a scripted slip speed r*omega - v_ref."""
+    c = controller_from_mapping({"type": "reduce_on_slip", **params})
+    r, v_ref, demand, out = P.wheel_radius, 5.0, 15000.0, []
+    for i, v_s in enumerate(slip_speeds):
+        m = Measurement(t=0.01 * (i + 1), wheel_speed=((v_ref + v_s) / r,), vehicle_speed=v_ref, demand=(demand,),
+                        last_command=(out[-1] if out else demand,), wheel_radius=(r,))
+        out.append(c.command(m)[0])
+    return np.array(out)
+
+
+def test_reduce_on_slip_hysteresis_recut_and_restore():
+    """A slip (0.6 m/s > the 0.4 m/s threshold at 5 m/s) that falls to 0.3 m/s (below the threshold, above half
+    of it: the spin not worked off) for 1 s, then to 0.05 m/s (worked off) for 1.5 s.  The plain law releases
+    x1.02 every 0.3 s during the 0.3 m/s second; with release_slip_fraction 0.5 it holds the cap there, cuts it
+    again while the slip speed still rises, and with restore_fraction 0.9 returns to 0.9 x 15 kN·m at once
+    (release_interval counts from the last detection, 1 s before)."""
+    flat = [0.05] * 10 + [0.6] * 3 + [0.3] * 100 + [0.05] * 150
+    plain = reduce_on_slip_caps(flat)
+    assert plain[12] == 0.8 * 15000.0 and plain[112] > plain[12]  # released while the spin is still there
+    held = reduce_on_slip_caps(flat, release_slip_fraction=0.5)
+    assert np.all(held[12:113] == held[12]) and held[-1] > held[12]  # no release until worked off, then staged
+    assert held[113] == 1.02 * held[12]  # released at once: release_interval counts from the last detection
+    rising = [0.05] * 10 + [0.6] * 3 + list(np.linspace(0.25, 0.35, 100)) + [0.05] * 150
+    recut = reduce_on_slip_caps(rising, release_slip_fraction=0.5)
+    assert recut[112] < 0.8 ** 10 * 15000.0 * 1.0001  # cut again every 50 ms while it rose
+    restored = reduce_on_slip_caps(flat, release_slip_fraction=0.5, restore_fraction=0.9)
+    assert restored[112] == restored[12] and restored[113] == 0.9 * 15000.0
+
+
 def test_slip_speed_stick_slips_on_a_patch_below_its_set_point(patch_runs):
     """Its set point (4.2 % slip, T ~ 21 kN in adhesion) lies above the patch's creep peak (15 kN): the PI holds
     the slip speed near the set point and the contact stick-slips under it -- the cost of a fixed set point."""

@@ -63,11 +63,15 @@ def test_no_sustained_stick_slip_on_the_wet_patch(controller):
         assert m.longest_vibration <= SUSTAINED, (k, m)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: axle 1 stick-slips 2.8 s after the patch entry, axles 2 and 4 "
-                   "1.3 s (docs/control.md); the staged recovery returns to a torque the patch cannot hold")
-def test_reduce_on_slip_has_no_sustained_stick_slip_on_the_wet_patch():
-    for k, m in metrics("wet", "reduce_on_slip").items():
+def test_reduce_on_slip_holds_the_wet_patch_without_sustained_stick_slip_and_beats_open_loop():
+    """With its hysteresis, re-cut and restore (config/scenarios/control/emu_wet_reduce_on_slip.yaml): longest
+    stick-slip 0.56 / 0.53 / 0.54 / 0.45 s, 86.0-86.7 % of the available adhesion against open loop's 79.7-80.3 %
+    (measured; asserted: <= 1 s, +4 points), 53-75 slip events per axle (each x1.02 release that reaches the limit
+    is one slip, worked off within ~0.5 s).  Without them: 2.8 s of stick-slip and 69-80 % (docs/control.md)."""
+    assert len(metrics("wet", "reduce_on_slip")) == 4
+    for k, m, ol in paired("wet", "reduce_on_slip"):
         assert m.longest_vibration <= SUSTAINED, (k, m)
+        assert m.utilisation > ol.utilisation + 0.04, (k, m.utilisation, ol.utilisation)
 
 
 def test_the_observer_uses_95_percent_of_the_wet_patch_on_every_axle():

@@ -14,6 +14,16 @@ Law, per axle, at each control instant t (a_s, v_s from the measurements only):
              cap is gone once it reaches the demand;
     command = min(demand, cap), >= 0 in traction (a demand <= 0 passes through unchanged).
 
+Optional, off by default (release_slip_fraction = 1, restore_fraction = 0), for a contact that re-adheres only
+below M* and once its spin is worked off (docs/model.md):
+
+    hysteresis: a detected slip lasts until v_f <= release_slip_fraction * (slip_speed_threshold +
+                slip_ratio_threshold*v_ref), v_f = v_s low-passed with release_filter_time; no release before;
+    re-cut:     while it lasts but is no longer detected, cap := reduction_factor * last command again every
+                update_interval as long as dv_f/dt > recut_slip_acceleration (the spin still grows: M > M*);
+    restore:    the first release after it sets cap := max(release_multiplier * cap,
+                restore_fraction * the command at which the slip was first detected).
+
 This is OpenBVE's ReAdhesionDevice (leezer3/OpenBVE, `ReAdhesionDevice`: on slip the greatest acceleration is
 set to the current one times a factor, raised stepwise after stable intervals, never below 0.025 of it) applied
 to the axle torque.  Its presets (update interval / factor on slip / release interval / release multiplier):
