@@ -76,8 +76,8 @@ class ReduceOnSlip(PerAxleController):
                                        "1 = no hysteresis (OpenBVE); < 1: the spin built up must be worked off "
                                        "before the contact can re-adhere (docs/model.md)", positive=True,
                                        maximum=1.0),
-        "release_filter_time": Param(0.0, "s", "low-pass time constant of r*omega - v_ref for the release test; "
-                                     "0 = none", "none needed with exact sensors; ~0.1 s against tooth-wheel "
+        "release_filter_time": Param(0.0, "s", "low-pass time constant of r*omega - v_ref for the release and "
+                                     "re-cut tests; 0 = none", "none needed with exact sensors; ~0.1 s against tooth-wheel "
                                      "and radar noise"),
         "recut_slip_acceleration": Param(0.0, "m/s^2", "after a detected slip and until its spin is worked off "
                                          "(only with release_slip_fraction < 1), cut again every update_interval "
@@ -107,10 +107,16 @@ class ReduceOnSlip(PerAxleController):
     def slipping(self, m: Measurement, k: int, v_s: float, slip_rate: float) -> bool:
         return slip_rate > self.slip_acceleration_threshold or v_s > self.slip_speed_limit(m)
 
-    def spin_worked_off(self, m: Measurement, a: "_AxleState", v_s_filtered: float) -> bool:
+    def spin_worked_off(self, m: Measurement, v_s_filtered: float) -> bool:
         """The release test on the slip speed: below `release_slip_fraction` of the threshold (always true at 1,
         as the slip test has just said v_s is below the threshold)."""
-        return self.release_slip_fraction >= 1.0 or v_s_filtered <= self.release_slip_fraction * self.slip_speed_limit(m)
+        return (self.release_slip_fraction >= 1.0
+                or v_s_filtered <= self.release_slip_fraction * self.slip_speed_limit(m))
+
+    def cut(self, m: Measurement, k: int, a: "_AxleState") -> None:
+        """cap := reduction_factor * the last command, never below min_fraction of the demand."""
+        a.cap = max(self.reduction_factor * m.last_command[k], self.min_fraction * max(m.demand[k], 0.0))
+        a.last_cut = m.t
 
     def axle_command(self, m: Measurement, k: int, a: "_AxleState") -> float:
         demand, t = m.demand[k], m.t
@@ -124,17 +130,15 @@ class ReduceOnSlip(PerAxleController):
             if not a.latched:  # a new slip: remember the command it happened at
                 a.latched, a.slip_command = True, m.last_command[k]
             if a.cap is None or t - a.last_cut >= self.update_interval - 1e-9 * self.update_interval:
-                a.cap = max(self.reduction_factor * m.last_command[k], self.min_fraction * max(demand, 0.0))
-                a.last_cut = t
+                self.cut(m, k, a)
             a.last_slip = a.last_release = t
-        elif a.latched and not self.spin_worked_off(m, a, v_s_filtered):
+        elif a.latched and not self.spin_worked_off(m, v_s_filtered):
             # no longer detected, but the spin is not worked off: a cut still above M* lets it grow slowly
             if (a.release_speed.rate > self.recut_slip_acceleration
                     and t - a.last_cut >= self.update_interval - 1e-9 * self.update_interval):
-                a.cap = max(self.reduction_factor * m.last_command[k], self.min_fraction * max(demand, 0.0))
-                a.last_cut = t
+                self.cut(m, k, a)
         elif (a.cap is not None and slip_rate <= self.stable_slip_acceleration
-              and self.spin_worked_off(m, a, v_s_filtered)
+              and self.spin_worked_off(m, v_s_filtered)
               and t - a.last_release >= self.release_interval - 1e-9 * self.release_interval):
             a.cap *= self.release_multiplier
             if self.restore_fraction > 0.0 and a.slip_command is not None:  # the first release after a slip
