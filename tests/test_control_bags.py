@@ -86,20 +86,30 @@ def test_the_observer_uses_95_percent_of_the_wet_patch_on_every_axle():
 
 
 def test_the_observer_holds_the_leading_bogie_on_leaves():
-    """Axles 1 and 2 (17 s on the leaf film): no stick-slip longer than 0.94 s and 87.9 / 86.1 % of the available
+    """Axles 1 and 2 (17 s on the leaf film): no stick-slip longer than 0.46 s and 83.2 / 80.5 % of the available
     adhesion against open loop's 69.6 / 69.9 % (measured; asserted: <= 1 s, +10 points)."""
     for k, m, ol in paired("leaves", "observer")[:2]:
         assert m.longest_vibration <= SUSTAINED, (k, m)
         assert m.utilisation > ol.utilisation + 0.10, (k, m.utilisation, ol.utilisation)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: on the leaf film (creep peak 0.84 % of v, below the 1 % "
-                   "speed-reference noise) reduce_on_slip and slip_speed stick-slip for > 1 s on every axle, the "
-                   "observer on axles 3 and 4 (1.9 and 2.0 s at the patch entry, docs/control.md)")
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", [
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason="measured: on the leaf film (creep peak 0.84 % of v, "
+                 "below the 1 % speed-reference noise) reduce_on_slip and slip_speed stick-slip for > 1 s on every "
+                 "axle (docs/control.md)")) for c in ("reduce_on_slip", "slip_speed")] + ["observer"])
 def test_no_sustained_stick_slip_on_leaves(controller):
+    """The observer (config/scenarios/control/emu_leaves_observer.yaml): longest stick-slip 0.37 / 0.46 / 0.66 /
+    0.81 s (measured; before its rear-bogie settings 1.93 / 1.96 s on axles 3 / 4, docs/control.md)."""
+    assert len(metrics("leaves", controller)) == 4
     for k, m in metrics("leaves", controller).items():
         assert m.longest_vibration <= SUSTAINED, (k, m)
+
+
+def test_the_observer_beats_open_loop_on_every_axle_on_leaves():
+    """Measured 83.2 / 80.5 / 81.9 / 76.2 % of the available adhesion against open loop's 69.6 / 69.9 / 70.0 /
+    70.6 %; asserted: +5 points on every axle."""
+    for k, m, ol in paired("leaves", "observer"):
+        assert m.utilisation > ol.utilisation + 0.05, (k, m.utilisation, ol.utilisation)
 
 
 def test_slip_speed_uses_more_adhesion_than_open_loop_on_every_axle_of_the_wet_patch():

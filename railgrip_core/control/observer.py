@@ -33,7 +33,9 @@ Peak seeking, per axle:
              cut moves T_hat as much as a slip);
              after the hold, if the measured slip speed r*omega - v_ref has grown by more than spin_growth
              since the cut, it still stick-slips (T_hat, a mean over the control period, no longer shows
-             the jumps): cut again by the same rule from the held command and hold again, M_peak unchanged; while the
+             the jumps): cut again by the same rule from the held command (with recut_force_backoff instead of
+             force_backoff when set: the spin sheds at r (2 r T_mean - M) / J + a, slowly with a cut near M*
+             and the vehicle barely accelerating) and hold again, M_peak unchanged; while the
              slip speed still falls faster than settle_rate (the spin built up is being worked off), hold on;
     then:    raise at recovery_rate up to resume_fraction * M_peak, then probe upwards at probe_rate until the
              demand or the next slip: the peak is found again, and the time between slips is
@@ -95,6 +97,12 @@ class ObserverPeakSeeking(PerAxleController):
         "probe_confirm_time": Param(0.0, "s", "a slip counts as found while probing once the probe has gone on "
                                     "this long", "0; 0.15 s in the whole-vehicle scenarios: a recovery slip is "
                                     "detected up to 0.1 s after the fast rise crossed the limit (measured)"),
+        "recut_force_backoff": Param(0.0, "-", "a re-cut after a hold over which the spin grew (spin_growth) goes "
+                                     "to at most this fraction of 2 r T_hat instead of force_backoff; 0 = "
+                                     "force_backoff", "off (docs/control.md); 0.2 on leaves: the spin sheds at "
+                                     "r (2 r T_mean - M) / J + a, and with the whole vehicle on the leaf film a ~ 0.2 "
+                                     "m/s^2, so a cut to 0.8 x 2 r T_hat works off 0.8 m/s of spin in ~2 s "
+                                     "(measured, rear bogie)", maximum=1.0),
         "hold_time": Param(0.3, "s", "hold the backed-off command this long",
                            "one period of the 3.5 Hz contact mode"),
         "spin_growth": Param(0.05, "m/s", "growth of r*omega - v_ref over a hold that means the slip goes on",
@@ -156,7 +164,7 @@ class ObserverPeakSeeking(PerAxleController):
         return self.spin_excess > 0.0 and not a.holding and excess > self.spin_excess
 
     def _cut(self, a: "_AxleState", m: Measurement, k: int, torque: float, remember: bool = True,
-             by_force: bool = True) -> None:
+             by_force: bool = True, recut: bool = False) -> None:
         held_force = 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0)  # 2 r T_hat at the slip [N·m]
         if remember:
             # found by a probe on T_hat, the recovery's fast rise that far behind: the limit, closely
@@ -168,7 +176,8 @@ class ObserverPeakSeeking(PerAxleController):
         if a.level is not None and remember and self.dwell_backoff > 0.0:
             a.level = self.dwell_backoff * a.slip_torque  # the limit is known: M* ~ 0.8 of it re-adheres
         else:
-            a.level = min(self.backoff_factor * torque, self.force_backoff * held_force)
+            force_backoff = self.recut_force_backoff if recut and self.recut_force_backoff > 0.0 else self.force_backoff
+            a.level = min(self.backoff_factor * torque, force_backoff * held_force)
         a.hold_until = m.t + self.hold_time
         a.holding = True
         a.spin_at_cut = a.spin
@@ -215,7 +224,7 @@ class ObserverPeakSeeking(PerAxleController):
             a.recent.clear()
             a.recent.append((t, -math.inf, m.last_command[k]))  # a new window starts after the slip
         elif a.holding and t >= a.hold_until - 1e-9 and a.spin > a.spin_at_cut + self.spin_growth:
-            self._cut(a, m, k, a.level, remember=False)  # the spin, not this torque, kept it slipping
+            self._cut(a, m, k, a.level, remember=False, recut=True)  # the spin, not this torque, kept it slipping
         elif a.holding and t >= a.hold_until - 1e-9 and spin_rate < -self.settle_rate:
             pass  # the spin built up is still being worked off: recovering now would slip again
         elif a.level is not None and t >= a.hold_until - 1e-9:
