@@ -15,7 +15,7 @@ vehicle:
   axles: [{position: 0.0}, {position: 2.5}, {position: 68.0}, {position: 70.5}]   # [m] behind the leading axle
 drive: {time_constant: 0.02, max_power: 500000.0}   # [s], [W] per axle
 track:
-  - {from: 20.0, to: 200.0, preset: leaves}         # leaf film [m]: mu0 0.05, T01 0.4 T0, limit ~9 kN·m
+  - {from: 20.0, to: 200.0, preset: leaves}         # leaf film [m]: mu0 0.05 (T0 4.2 kN), T01 0.4 T0, limit ~4.1 kN·m
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
 torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
 controller: {type: slip_speed, rate: 100.0, speed_tracking_time: 0.3, slip_ratio: 0.025}
