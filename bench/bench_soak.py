@@ -173,7 +173,10 @@ def main() -> int:
 
     lag = np.array(lags)
     minute = (lag[:, 0] // 60).astype(int)
-    mins = np.array([lag[minute == m, 1].min() for m in np.unique(minute)])
+    # whole minutes only: the last one is cut by the stop and holds the few messages sent while it shuts down
+    # (seen: one such bucket at +49 ms after 29 minutes of 0.1-0.7 ms minima)
+    full = [m for m in np.unique(minute) if np.count_nonzero(minute == m) >= 30]
+    mins = np.array([lag[minute == m, 1].min() for m in full])
     drift_ms = (mins[-1] - mins[0]) * 1e3
     # The first minute is referenced to the first message (lag 0 by definition), and the delivery floor rises
     # with the load: the trend of the minute minima (least squares over minutes 1..end) is the drift that a
