@@ -18,7 +18,7 @@ from .analysis import (paper_threshold_axle, paper_threshold_motor, quasi_static
                        vibration_intervals)
 from .bag import BagRecoveryWarning, bag_topics, read_bag
 from .errors import BagError, RailgripError
-from .recording import PROVENANCE, params_from_provenance
+from .recording import PROVENANCE, params_from_provenance, recorded_controller
 from .vehicle_report import interval_record, vehicle_reports, vehicle_text
 from .sweep.summary import inspect_sweep, is_sweep_dir
 
@@ -63,9 +63,9 @@ def report(path: str) -> dict:
     vehicles, dropped = vehicle_reports(run)  # a vehicle-layout bag is reported per axle instead
     if vehicles:
         out["vehicles"], out["notes"] = vehicles, notes + dropped
+        # a live controlled run records no traction_demand; its scenario names the controller
         if (any(name.endswith("/traction_demand") for name in run.topics)
-                or ((out.get("provenance") or {}).get("scenario") or {}).get("controller") is not None):
-            # (a live controlled run records no traction_demand; its scenario names the controller)
+                or recorded_controller(out.get("provenance") or {}) is not None):
             out["closed_loop"] = closed_loop_report(path)
     needed = ("slip_state", "applied_torque", "tangential_force")
     series = [run.first(k) for k in needed]

@@ -239,10 +239,16 @@ def recorded_parameter_changes(path: str, metadata: Mapping[str, Mapping[str, st
     return sorted(out, key=lambda item: item[0])
 
 
-def run_controller(run) -> dict | None:
-    """The `controller:` mapping a vehicle run was made with, or None (open loop): the batch path records it
-    in the provenance, the live sim (`railgrip run`) in the scenario it records."""
-    found = run.provenance.get("controller")
+def recorded_controller(provenance: Mapping[str, Any]) -> dict | None:
+    """The `controller:` mapping a vehicle run was made with, from its provenance, or None (open loop): the
+    batch path records it at the top, the live sim (`railgrip run`) in the scenario it records."""
+    found = provenance.get("controller")
     if found is None:
-        found = (run.scenario or {}).get("controller")
+        scenario = provenance.get("scenario")
+        found = scenario.get("controller") if isinstance(scenario, dict) else None
     return found
+
+
+def run_controller(run) -> dict | None:
+    """`recorded_controller` of a loaded run (railgrip_core.testing.load_run)."""
+    return recorded_controller(run.provenance)

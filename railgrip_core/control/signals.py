@@ -32,18 +32,26 @@ class Derivative:
         return self.value
 
 
-class LowPass:
-    """First-order low-pass of time constant `tau` [s] on a sampled signal, the lag discretised exactly for each
-    interval; starts at the first value; `tau` = 0 passes the signal unchanged.  `rate` is the output's
-    backward difference over the last interval (0 at the first value), as the ramp tracker has one."""
+class _SampledFilter:
+    """What LowPass and RampTracker share: a time constant `tau` [s], the output `value` and its `rate`, the
+    time of the last sample (None before the first)."""
 
-    def __init__(self, tau: float = 0.0):
+    def __init__(self, tau: float):
         self.tau = float(tau)
         self.reset()
 
     def reset(self) -> None:
         self._t: float | None = None
         self.value = self.rate = 0.0
+
+
+class LowPass(_SampledFilter):
+    """First-order low-pass of time constant `tau` [s] on a sampled signal, the lag discretised exactly for each
+    interval; starts at the first value; `tau` = 0 passes the signal unchanged.  `rate` is the output's
+    backward difference over the last interval (0 at the first value), as the ramp tracker has one."""
+
+    def __init__(self, tau: float = 0.0):
+        super().__init__(tau)
 
     def __call__(self, t: float, x: float) -> float:
         before = self.value
@@ -57,20 +65,12 @@ class LowPass:
         return self.value
 
 
-class RampTracker:
+class RampTracker(_SampledFilter):
     """Second-order tracking filter of a sampled signal: critically damped, natural frequency 1/`tau` [1/s],
     type 2 (it follows a constant rate of change without lag, where a first-order low-pass of time constant
     tau lags by tau times the rate: 0.2 m/s behind a vehicle accelerating at 0.7 m/s^2 for tau = 0.3 s, as much
     as the slip speed a controller regulates).  Per interval h: predict x + rate*h, correct by the residual e
     with gains 2h/tau (value) and h/tau^2 (rate).  Starts at the first value with rate 0; needs h < tau."""
-
-    def __init__(self, tau: float):
-        self.tau = float(tau)
-        self.reset()
-
-    def reset(self) -> None:
-        self._t: float | None = None
-        self.value = self.rate = 0.0
 
     def __call__(self, t: float, x: float) -> float:
         if self._t is None:
