@@ -16,8 +16,10 @@ import numpy as np
 
 from .bag import BagRun, JointStates, TopicSeries
 from .errors import BagError
-from .topics import (AXLE_TOPICS, COMMAND_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE, JOINT_STATES_TOPIC,
-                     MEASURED_VEHICLE_SPEED_TOPIC, axle_topic, command_topic, joint_names, measured_wheel_speed_topic)
+from .topics import (ARRAY_OF, AXLE_TOPICS, COMMAND_TYPE, COMMANDS_TOPIC, COMMANDS_TYPE, FLOAT64_TYPE,
+                     JOINT_STATE_TYPE, JOINT_STATES_TOPIC, MEASURED_VEHICLE_SPEED_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC,
+                     array_topic, axle_topic, command_topic, find_vehicles, joint_names,
+                     measured_wheel_speed_topic)
 
 
 class RunWarning(UserWarning):
@@ -45,6 +47,27 @@ class Series:
         if series is None or series.msgtype != COMMAND_TYPE:
             return cls.empty()
         return cls(series.log_time_ns, series.t, np.asarray(series.values, dtype=float))
+
+    @classmethod
+    def of_axle(cls, per_axle: TopicSeries | None, commands: TopicSeries | None, axle: int, n_axles: int
+                ) -> "Series":
+        """Axle `axle`'s commands (0 = leading): its own Float64 topic's, and item `axle` of every all-axle
+        `commands` array, merged in arrival order (an array and a Float64 of one sim time: the Float64 first).
+        An array the sim refused (not N values) is NaN here, as a refused Float64 is recorded."""
+        own = cls.of(per_axle)
+        if commands is None or commands.msgtype != COMMANDS_TYPE or not len(commands.log_time_ns):
+            return own
+        rows = commands.values
+        if isinstance(rows, np.ndarray) and rows.ndim == 2:
+            column = rows[:, axle] if rows.shape[1] == n_axles else np.full(len(rows), np.nan)
+        else:  # arrays of different lengths: the generic decoder's dicts
+            column = np.array([m["data"][axle] if len(m["data"]) == n_axles else np.nan for m in rows], dtype=float)
+        if not len(own):
+            return cls(commands.log_time_ns, commands.t, np.asarray(column, dtype=float))
+        log = np.concatenate([own.log_time_ns, commands.log_time_ns])
+        order = np.argsort(log, kind="stable")
+        return cls(log[order], np.concatenate([own.t, commands.t])[order],
+                   np.concatenate([own.values, np.asarray(column, dtype=float)])[order])
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,32 +191,56 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
     def type_of(rel: str) -> str:
         return AXLE_TOPICS.get(rel.rsplit("/", 1)[-1], (FLOAT64_TYPE,))[0]
 
+    def source(rel: str) -> tuple[str, int | None] | None:
+        """Where the values of `rel` are: (bag topic, None) for its own topic, (bag topic, k-1) for column
+        k-1 of the all-axle array that carries it (a bag recorded without the per-axle topics); None: absent."""
+        own = full(rel, type_of(rel))
+        if own is not None or single:
+            return None if own is None else (own, None)
+        k, base = _axle_of(rel, n_axles)
+        if k is None:
+            return None
+        array = MEASURED_WHEEL_SPEEDS_TOPIC if rel.startswith("sensors/") else array_topic(base)
+        name = full(array, ARRAY_OF[type_of(rel)])
+        if name is None:
+            return None
+        width = _width(bag.topics[name])
+        if width != n_axles:
+            raise BagError(path, f"topic {name!r} holds {width} values per message, the vehicle has {n_axles} axles")
+        return name, k - 1
+
     required = [axle_topic(name, k, n_axles) for k in range(1, n_axles + 1) for name in AXLE_TOPICS
                 if name != "adhesion_force"] + ["vehicle_speed"] + ([] if single else ["vehicle_position"])
     optional = [] if single else \
         [axle_topic("adhesion_force", k, n_axles) for k in range(1, n_axles + 1)] + \
         [MEASURED_VEHICLE_SPEED_TOPIC] + [measured_wheel_speed_topic(k, n_axles) for k in range(1, n_axles + 1)]
-    missing = [rel for rel in required if full(rel, type_of(rel)) is None]
+    sources = {rel: source(rel) for rel in required + optional}
+    missing = [rel for rel in required if sources[rel] is None]
     if missing and single:
         raise BagError(path, f"state topics {sorted(missing)} are missing (namespace {'/' + namespace!r}); "
                              f"topics present: {sorted(bag.topics)}")
     if missing:
         raise BagError(path, f"vehicle run{' in /' + namespace if namespace else ''} ({n_axles} axles) lacks "
-                             f"state topics {missing} (with their types); topics present: {sorted(bag.topics)}")
-    names = {rel: full(rel, type_of(rel)) for rel in required + optional if full(rel, type_of(rel)) is not None}
+                             f"state topics {missing} (with their types, or their all-axle arrays); topics present: "
+                             f"{sorted(bag.topics)}")
+    names = {rel: found for rel, found in sources.items() if found is not None}
     joints_name = None if single else full(JOINT_STATES_TOPIC, JOINT_STATE_TYPE)
     joints = bag.topics[joints_name] if joints_name is not None else None
-    aligned = {names[rel]: bag.topics[names[rel]] for rel in names}
+    aligned = {name: bag.topics[name] for name, _ in names.values()}
     if joints is not None:
         aligned[joints_name] = joints
     common, dropped = aligned_periods(path, aligned, bag.recovered,
                                       "all six state topics" if single else "all state topics")
 
     def get(rel: str) -> np.ndarray | None:
-        name = names.get(rel)
-        return None if name is None else column(bag.topics[name], common)
+        found = names.get(rel)
+        if found is None:
+            return None
+        values = column(bag.topics[found[0]], common)
+        return values if found[1] is None else values[:, found[1]]
 
     angles = _wheel_angles(joints, common, n_axles) if joints is not None else None
+    commands = None if single else bag.topics.get(full(COMMANDS_TOPIC, COMMANDS_TYPE) or "")
     axles = []
     for k in range(1, n_axles + 1):
         omega = get(axle_topic("wheel_speed", k, n_axles))
@@ -207,11 +254,54 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
             adhesion_force=get(axle_topic("adhesion_force", k, n_axles)),
             measured_wheel_speed=omega if measured is None else measured,
             wheel_angle=None if angles is None else angles[:, k - 1],
-            torque_cmd=Series.of(bag.topics.get(full(command_topic(k, n_axles), COMMAND_TYPE) or ""))))
+            torque_cmd=Series.of_axle(bag.topics.get(full(command_topic(k, n_axles), COMMAND_TYPE) or ""),
+                                      commands, k - 1, n_axles)))
     speed = get("vehicle_speed")
     measured_speed = get(MEASURED_VEHICLE_SPEED_TOPIC)
     return VehicleColumns(common, speed, None if single else get("vehicle_position"),
                           speed if measured_speed is None else measured_speed, tuple(axles), tuple(dropped))
+
+
+def _axle_of(rel: str, n_axles: int) -> tuple[int | None, str]:
+    """(k, the output's name) of a per-axle topic (`axle_2/wheel_speed`, `sensors/axle_2/wheel_speed`;
+    unprefixed for N = 1); (None, rel) for a vehicle-level one."""
+    body = rel.removeprefix("sensors/")
+    if n_axles == 1:
+        return (1, body) if body in AXLE_TOPICS and (body == rel or body == "wheel_speed") else (None, rel)
+    head, _, base = body.partition("/")
+    if head.startswith("axle_") and head[5:].isdigit():
+        return int(head[5:]), base
+    return None, rel
+
+
+def _width(series: TopicSeries) -> int | None:
+    """The values per message of an all-axle array topic (None if its messages differ in length)."""
+    values = series.values
+    if isinstance(values, np.ndarray) and values.ndim == 2:
+        return values.shape[1]
+    return None
+
+
+def vehicles_of(bag: BagRun) -> dict[str, int]:
+    """Every vehicle-layout run in a bag: namespace -> N (`topics.find_vehicles`, with N of a vehicle recorded
+    without its per-axle topics read from its arrays; such a vehicle whose arrays differ in length is left out)."""
+    found = find_vehicles({name: s.msgtype for name, s in bag.topics.items()})
+    out = {}
+    for ns, n in found.items():
+        n = n or array_width(bag, ns) or 0
+        if n:
+            out[ns] = n
+    return out
+
+
+def array_width(bag: BagRun, namespace: str) -> int | None:
+    """N of a vehicle recorded without its per-axle topics: the values per `axles/wheel_speed` message under
+    `namespace` ("" or e.g. "train1"); None if there is no such topic of one width."""
+    for name in (f"/{namespace}/" if namespace else "/", f"{namespace}/" if namespace else ""):
+        series = bag.topics.get(name + array_topic("wheel_speed"))
+        if series is not None and series.msgtype == ARRAY_OF[FLOAT64_TYPE]:
+            return _width(series)
+    return None
 
 
 def _wheel_angles(joints: TopicSeries, common: np.ndarray, n_axles: int) -> np.ndarray | None:

@@ -54,7 +54,8 @@ class TopicSeries:
 
     `log_time_ns` [ns] int64; `t` = log_time_ns · 1e-9 [s]; `values`: float64 for Float64, uint8 for UInt8,
     float64 clock time [s] for Clock, `JointStates` for JointState messages that all name the same joints,
-    else a list of decoded message dicts.
+    an (n, N) float64 / uint8 array of the `data` for Float64MultiArray / UInt8MultiArray messages that all
+    hold N values, else a list of decoded message dicts.
     """
 
     topic: str
@@ -437,7 +438,13 @@ def _values(msgtype: str, pool: np.ndarray, starts: np.ndarray, sizes: np.ndarra
         arrays = _joint_states(pool, starts, sizes)
         if arrays is not None:
             return arrays
+    if msgtype in _ARRAY_ITEM and little and len(starts):
+        rows = _multiarrays(msgtype, pool, starts, sizes)
+        if rows is not None:
+            return rows
     messages = [cdr.decode(msgtype, pool[s:s + n].tobytes()) for s, n in zip(starts, sizes)]
+    if msgtype in _ARRAY_ITEM and messages and len({len(m["data"]) for m in messages}) == 1:
+        return np.array([m["data"] for m in messages], dtype=_ARRAY_ITEM[msgtype][0]).reshape(len(messages), -1)
     if msgtype == cdr.JOINT_STATE and messages and _same_joints(messages):
         return _joint_states_of(messages)
     if msgtype == "std_msgs/msg/Float64":
@@ -447,6 +454,25 @@ def _values(msgtype: str, pool: np.ndarray, starts: np.ndarray, sizes: np.ndarra
     if msgtype == "rosgraph_msgs/msg/Clock":
         return np.array([m["clock"]["sec"] + m["clock"]["nanosec"] * 1e-9 for m in messages], dtype=np.float64)
     return messages
+
+
+# the all-axle array types -> (numpy dtype of an item, byte offset of the data after the header when the layout
+# is empty: dim count, data_offset, data count, and for float64 4 bytes of padding)
+_ARRAY_ITEM = {cdr.FLOAT64_ARRAY: ("<f8", 20), cdr.UINT8_ARRAY: ("u1", 16)}
+
+
+def _multiarrays(msgtype: str, pool: np.ndarray, starts: np.ndarray, sizes: np.ndarray) -> np.ndarray | None:
+    """The fast path: messages of one size, empty layout, N items each -> (n, N).  None where that does not
+    hold (the generic decoder then judges)."""
+    dtype, offset = _ARRAY_ITEM[msgtype]
+    head = _gather(pool, starts + 4, 12).view("<u4")  # dim count, data_offset, data count
+    n = int(head[0, 2])
+    item = np.dtype(dtype).itemsize
+    if np.any(head[:, :2] != 0) or np.any(head[:, 2] != n) or np.any(sizes != (offset + item * n if n else 16)):
+        return None
+    if n == 0:
+        return np.empty((len(starts), 0), dtype=dtype)
+    return _gather(pool, starts + offset, item * n).view(dtype).reshape(len(starts), n).astype(dtype[-2:])
 
 
 def _gather(pool: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:

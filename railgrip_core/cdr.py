@@ -18,6 +18,8 @@ import functools
 import struct
 from collections.abc import Mapping
 
+import numpy as np
+
 from .errors import RailgripError
 from .msgdefs import Field, full_type, parse_definition
 
@@ -242,6 +244,43 @@ def decode_uint8(data: bytes) -> int:
     if len(data) >= 5 and data[:2] in (HEADER_LE[:2], HEADER_BE[:2]):
         return data[4]
     return int(decode("std_msgs/msg/UInt8", data)["data"])  # type: ignore[call-overload]
+
+
+# --- std_msgs Float64MultiArray / UInt8MultiArray with an empty layout (the all-axle topics) ----------------
+# The layout first: its `dim` sequence (count 0) and `data_offset` (0), then the `data` sequence: a uint32 count
+# and the values, float64 ones 8-aligned (4 bytes of padding before them, none when there are none).
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+UINT8_ARRAY = "std_msgs/msg/UInt8MultiArray"
+_EMPTY_LAYOUT = bytes(8)
+_COUNT = struct.Struct("<I")
+
+
+def encode_float64_array(values) -> bytes:
+    """std_msgs/msg/Float64MultiArray of `values` (a 1-D float array or sequence), layout empty: exactly the bytes
+    of `encode(FLOAT64_ARRAY, ...)`, the doubles copied as they are."""
+    data = np.ascontiguousarray(values, dtype="<f8")
+    n = len(data)
+    return HEADER_LE + _EMPTY_LAYOUT + _COUNT.pack(n) + (bytes(4) + data.tobytes() if n else b"")
+
+
+def encode_uint8_array(values) -> bytes:
+    """std_msgs/msg/UInt8MultiArray of `values` (each 0..255), layout empty."""
+    data = np.asarray(values)
+    if data.size and (data.min() < 0 or data.max() > 255):
+        raise CdrError(UINT8_ARRAY, f"field `data` must hold values in 0..255, got {data.tolist()!r}")
+    return HEADER_LE + _EMPTY_LAYOUT + _COUNT.pack(len(data)) + data.astype(np.uint8).tobytes()
+
+
+def decode_float64_array(data: bytes) -> list[float]:
+    """The `data` of a std_msgs/msg/Float64MultiArray message, as floats (its layout is not used: ros2_control's
+    forward command controllers read `data` alone, in order)."""
+    if len(data) >= 16 and data[:2] == HEADER_LE[:2] and data[4:8] == b"\0\0\0\0":  # no dimensions
+        (n,) = _COUNT.unpack_from(data, 12)
+        if n == 0:
+            return []
+        if len(data) >= 20 + 8 * n:
+            return list(struct.unpack_from(f"<{n}d", data, 20))
+    return [float(x) for x in decode(FLOAT64_ARRAY, data)["data"]]  # type: ignore[union-attr]
 
 
 def time_fields(t_ns: int) -> tuple[int, int]:

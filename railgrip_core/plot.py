@@ -101,11 +101,10 @@ def plot_bag(bag: str, png: str) -> None:
 
 def _plot_vehicles(run, png: str) -> bool:
     """A vehicle-layout bag gets the per-axle plot (railgrip_core.vehicle_plot); False for a single-axle bag."""
-    from railgrip_core.axles import vehicle_columns
-    from railgrip_core.topics import find_vehicles
+    from railgrip_core.axles import vehicle_columns, vehicles_of
     from railgrip_core.vehicle_plot import plot_vehicle
 
-    vehicles = find_vehicles({name: s.msgtype for name, s in run.topics.items()})
+    vehicles = vehicles_of(run)
     if not vehicles:
         return False
     ns, n_axles = sorted(vehicles.items())[0]  # of several vehicles, the first by namespace

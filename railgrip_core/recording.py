@@ -7,7 +7,9 @@ A bag holds one of two layouts, both written by one `PeriodLayout` (its rows nam
 * the vehicle layout of N axles (`vehicle_layout`, a `railgrip_core.vehicle_samples.VehicleSamples` block):
   per period, all stamped with its end time, the rows of `railgrip_core.topics.vehicle_outputs` (per axle
   k = 1..N its `AXLE_TOPICS` under `axle_<k>/`, no prefix for N = 1; `vehicle_speed`, `vehicle_position`,
-  `sensors/vehicle_speed`, per axle `sensors/axle_<k>/wheel_speed`), then `joint_states`, `/clock`.
+  `sensors/vehicle_speed`, per axle `sensors/axle_<k>/wheel_speed`), then `joint_states`, `/clock`.  With the
+  all-axle arrays (`vehicle_layout(..., arrays=True)`, the sim's `array_topics`) the rows also hold `axles/...`
+  and `sensors/axles/wheel_speed`; without the per-axle topics (`per_axle=False`) only those.
 
 Topics go under their fully qualified names as rosbag2 stores them (`/wheel_speed`, or `/ws1/wheel_speed` for
 a node in namespace `/ws1`).  Commands received go on `torque_cmd` at the sim time they arrived.  Provenance
@@ -29,8 +31,8 @@ from . import __version__, cdr
 from .errors import BagError
 from .mcap_writer import Ros2BagWriter
 from .params import ModelParams
-from .topics import (ALL_TOPICS, CLOCK_TOPIC, JOINT_STATES_TOPIC, STATE_TOPICS, TRACTION_DEMAND_TOPIC, UINT8_TYPE,
-                     joint_names, vehicle_outputs, vehicle_topics)
+from .topics import (ALL_AXLES, ALL_TOPICS, CLOCK_TOPIC, FLOAT64_ARRAY_TYPE, JOINT_STATES_TOPIC, STATE_TOPICS,
+                     TRACTION_DEMAND_TOPIC, UINT8_ARRAY_TYPE, UINT8_TYPE, joint_names, vehicle_outputs, vehicle_topics)
 
 PROVENANCE = "railgrip"  # name of the metadata record
 # what a vehicle run's provenance may carry beside the single-axle record (each a JSON value)
@@ -47,16 +49,24 @@ def qualified(topic: str, namespace: str = "/") -> str:
     return namespace.rstrip("/") + "/" + topic
 
 
+# how a row's value is encoded (`PeriodLayout.rows`): one Float64, one UInt8, or all axles' values in one array
+FLOAT64, UINT8, FLOAT64_ARRAY, UINT8_ARRAY = 0, 1, 2, 3
+_KIND_OF_TYPE = {UINT8_TYPE: UINT8, FLOAT64_ARRAY_TYPE: FLOAT64_ARRAY, UINT8_ARRAY_TYPE: UINT8_ARRAY}
+_ENCODERS = {FLOAT64: lambda x: cdr.encode_float64(float(x)), UINT8: lambda x: cdr.encode_uint8(int(x)),
+             FLOAT64_ARRAY: cdr.encode_float64_array, UINT8_ARRAY: cdr.encode_uint8_array}
+
+
 @dataclass(frozen=True)
 class PeriodLayout:
-    """What one publish period writes, in order: its Float64/UInt8 topics (`rows`), `joint_states` (the vehicle
-    layout only), then `/clock`, all stamped with the period's end time [ns].
+    """What one publish period writes, in order: its Float64/UInt8 topics and all-axle arrays (`rows`),
+    `joint_states` (the vehicle layout only), then `/clock`, all stamped with the period's end time [ns].
 
     One writer and one message builder serve both layouts: the single-axle layout (`single_axle_layout`, the six
     `STATE_TOPICS` of a `solver.Samples`, no prefix) and the vehicle layout of N axles (`vehicle_layout`, a
     `VehicleSamples`; for N = 1 the same unprefixed names plus the vehicle's own topics)."""
 
-    rows: tuple[tuple[str, bool, str, int], ...]  #: (qualified topic, is UInt8, samples field, axle column or -1)
+    rows: tuple[tuple[str, int, str, int], ...]  #: (qualified topic, kind FLOAT64..UINT8_ARRAY, samples field,
+    #: axle column, -1 for a vehicle-level field or topics.ALL_AXLES for an array of every axle)
     joints: str | None  #: the qualified `joint_states` topic; None for the single-axle layout
     n_axles: int
 
@@ -65,15 +75,16 @@ class PeriodLayout:
         """Every topic of a period, fully qualified, in the order `payloads` gives their messages."""
         return tuple(row[0] for row in self.rows) + ((self.joints,) if self.joints else ()) + (CLOCK_TOPIC,)
 
-    def _columns(self, samples) -> list[list]:
-        """Each row's values over the block, as Python numbers (the encoders take floats and ints)."""
-        return [(getattr(samples, field) if axle < 0 else getattr(samples, field)[:, axle]).tolist()
+    def _columns(self, samples) -> list:
+        """Each row's values over the block: Python numbers (the encoders take floats and ints), or for an
+        all-axle row the (n, N) array itself (a period's row of it is encoded at once)."""
+        return [getattr(samples, field) if axle == ALL_AXLES else
+                (getattr(samples, field) if axle < 0 else getattr(samples, field)[:, axle]).tolist()
                 for _, _, field, axle in self.rows]
 
     def _encode(self, t_ns: int, values, samples=None, i: int = 0) -> list[bytes]:
         """The period's messages from one value per row (in row order); the joint state from `samples` row i."""
-        out = [cdr.encode_uint8(int(x)) if is_uint8 else cdr.encode_float64(float(x))
-               for (_, is_uint8, _, _), x in zip(self.rows, values)]
+        out = [_ENCODERS[kind](x) for (_, kind, _, _), x in zip(self.rows, values)]
         if self.joints:
             out.append(cdr.encode_joint_state(t_ns, joint_names(self.n_axles), samples.wheel_angle[i].tolist(),
                                               samples.wheel_speed[i].tolist(), samples.applied_torque[i].tolist()))
@@ -98,17 +109,17 @@ class PeriodLayout:
 @lru_cache(maxsize=64)
 def single_axle_layout(namespace: str = "/") -> PeriodLayout:
     """The single-axle layout: the state topics of STATE_TOPICS (fields of `solver.Samples`), then /clock."""
-    rows = tuple((qualified(topic, namespace), msgtype == UINT8_TYPE, field, -1)
+    rows = tuple((qualified(topic, namespace), _KIND_OF_TYPE.get(msgtype, FLOAT64), field, -1)
                  for topic, (msgtype, field) in STATE_TOPICS.items())
     return PeriodLayout(rows, None, 1)
 
 
 @lru_cache(maxsize=16)
-def vehicle_layout(namespace: str, n_axles: int) -> PeriodLayout:
-    """The vehicle layout of N axles: `topics.vehicle_outputs` (fields of `VehicleSamples`), then
-    `joint_states` and /clock."""
-    rows = tuple((qualified(topic, namespace), msgtype == UINT8_TYPE, field, axle)
-                 for topic, msgtype, field, axle in vehicle_outputs(n_axles))
+def vehicle_layout(namespace: str, n_axles: int, per_axle: bool = True, arrays: bool = False) -> PeriodLayout:
+    """The vehicle layout of N axles: `topics.vehicle_outputs` (fields of `VehicleSamples`; the per-axle
+    topics and/or the all-axle arrays), then `joint_states` and /clock."""
+    rows = tuple((qualified(topic, namespace), _KIND_OF_TYPE.get(msgtype, FLOAT64), field, axle)
+                 for topic, msgtype, field, axle in vehicle_outputs(n_axles, per_axle, arrays))
     return PeriodLayout(rows, qualified(JOINT_STATES_TOPIC, namespace), n_axles)
 
 
@@ -192,9 +203,12 @@ def params_from_provenance(record: Mapping[str, str]) -> ModelParams:
 # --- the vehicle layout -------------------------------------------------------------------------------
 
 def open_vehicle_topics(writer: Ros2BagWriter, n_axles: int, namespace: str = "/", with_commands: bool = True,
-                        with_traction_demand: bool = False) -> None:
-    """Declare every topic of the vehicle layout for `n_axles` axles (and the inputs, so replay finds them)."""
-    for topic, msgtype in vehicle_topics(n_axles, with_commands, with_traction_demand).items():
+                        with_traction_demand: bool = False, *, per_axle: bool = True, arrays: bool = False,
+                        with_array_commands: bool = False) -> None:
+    """Declare every topic of the vehicle layout for `n_axles` axles (and the inputs, so replay finds them);
+    `per_axle`, `arrays`: which outputs (`topics.vehicle_outputs`), `with_array_commands`: the `commands` input."""
+    for topic, msgtype in vehicle_topics(n_axles, with_commands, with_traction_demand, per_axle=per_axle,
+                                         arrays=arrays, with_array_commands=with_array_commands).items():
         writer.add_topic(qualified(topic, namespace), msgtype)
 
 
@@ -212,13 +226,14 @@ def _check_vehicle_samples(samples) -> tuple[int, int]:
     return n, n_axles
 
 
-def write_vehicle_samples(writer: Ros2BagWriter, samples, namespace: str = "/") -> None:
+def write_vehicle_samples(writer: Ros2BagWriter, samples, namespace: str = "/", *, per_axle: bool = True,
+                          arrays: bool = False) -> None:
     """Every period of a `VehicleSamples` block, in time order: all outputs of the vehicle layout stamped with
     the period's end [ns], then `/clock` (the order is in the module docstring).  `joint_states` carries one
     joint `axle_<k>` per wheelset: position = wheel angle [rad], velocity = ω [rad/s], effort = applied torque
-    [N·m], header.stamp = the period's end."""
+    [N·m], header.stamp = the period's end.  `per_axle`, `arrays`: which outputs (`topics.vehicle_outputs`)."""
     _, n_axles = _check_vehicle_samples(samples)
-    vehicle_layout(namespace, n_axles).write(writer, samples)
+    vehicle_layout(namespace, n_axles, per_axle, arrays).write(writer, samples)
 
 
 def write_traction_demand(writer: Ros2BagWriter, time_ns, values, namespace: str = "/") -> None:
@@ -228,17 +243,18 @@ def write_traction_demand(writer: Ros2BagWriter, time_ns, values, namespace: str
         writer.write(topic, int(t_ns), cdr.encode_float64(value))
 
 
-def vehicle_sample_topics(n_axles: int, namespace: str = "/") -> tuple[str, ...]:
+def vehicle_sample_topics(n_axles: int, namespace: str = "/", per_axle: bool = True, arrays: bool = False
+                          ) -> tuple[str, ...]:
     """The topics of one vehicle publish period, fully qualified, in the order `vehicle_sample_payloads` gives
-    their messages (the order `write_vehicle_samples` writes): the layout's Float64/UInt8 topics,
+    their messages (the order `write_vehicle_samples` writes): the layout's Float64/UInt8 topics and arrays,
     `joint_states`, `/clock`."""
-    return vehicle_layout(namespace, n_axles).topics
+    return vehicle_layout(namespace, n_axles, per_axle, arrays).topics
 
 
-def vehicle_sample_payloads(samples, i: int = 0) -> list[bytes]:
+def vehicle_sample_payloads(samples, i: int = 0, per_axle: bool = True, arrays: bool = False) -> list[bytes]:
     """The serialized (CDR) messages of period `i` of a `VehicleSamples` block, in the order of
     `vehicle_sample_topics`: built once, the node publishes them and records the same bytes."""
-    return vehicle_layout("/", samples.n_axles).payloads(samples, i)
+    return vehicle_layout("/", samples.n_axles, per_axle, arrays).payloads(samples, i)
 
 
 def recorded_parameter_changes(path: str, metadata: Mapping[str, Mapping[str, str]]) -> list[tuple[int, dict[str, float]]]:

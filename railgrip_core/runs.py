@@ -20,13 +20,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .axles import Axle, RunWarning, Series, run_columns
+from .axles import Axle, RunWarning, Series, run_columns, vehicles_of
 from .bag import BagRecoveryWarning, TopicSeries, read_bag
 from .errors import BagError, ParameterError, RailgripError
 from .params import ModelParams
 from .recording import PROVENANCE, params_from_provenance, recorded_parameter_changes
 from .solver import Samples, State
-from .topics import CLOCK_TOPIC, STATE_TOPICS, find_vehicles
+from .topics import CLOCK_TOPIC, STATE_TOPICS
 
 __all__ = ["Run", "Axle", "Series", "RunWarning", "load_run", "where"]
 
@@ -246,7 +246,7 @@ def load_run(path, *, namespace: str | None = None) -> Run:
 def _choose_run(path: str, bag, namespace: str | None) -> tuple[str, int, str]:
     """(namespace, N axles, layout) of the run to load.  A vehicle (anchored at its `vehicle_position`) is
     preferred; else the single-axle layout's state topics, under the given namespace or the only one."""
-    vehicles = find_vehicles({name: s.msgtype for name, s in bag.topics.items()})
+    vehicles = vehicles_of(bag)
     ns = None if namespace is None else namespace.strip("/")
     if (ns is None and vehicles) or ns in vehicles:
         if ns is None and len(vehicles) > 1:

@@ -9,11 +9,10 @@ from __future__ import annotations
 import json
 
 from .analysis import VibrationInterval, slip_events, slip_onset, vibration_intervals
-from .axles import Axle, vehicle_columns
+from .axles import Axle, vehicle_columns, vehicles_of
 from .bag import BagRun
 from .errors import BagError
 from .recording import VEHICLE_PROVENANCE_KEYS
-from .topics import find_vehicles
 
 
 def interval_record(iv: VibrationInterval) -> dict:
@@ -41,7 +40,7 @@ def vehicle_reports(bag: BagRun) -> tuple[list[dict], list[str]]:
     """(one record per vehicle in the bag: namespace, n_axles, the first slip over all axles, per-axle records;
     notes on periods dropped).  A vehicle whose topics cannot be lined up gets an `error` instead."""
     out, notes = [], []
-    for ns, n_axles in sorted(find_vehicles({name: s.msgtype for name, s in bag.topics.items()}).items()):
+    for ns, n_axles in sorted(vehicles_of(bag).items()):
         record: dict = {"namespace": "/" + ns, "n_axles": n_axles}
         try:
             cols = vehicle_columns(bag, bag.path, ns, n_axles)
