@@ -20,4 +20,6 @@ railgrip_sim:
     wait_for_command: false        # hold sim time 0 until the first torque_cmd
     scenario_file: ""              # provenance only: the scenario this run follows
     vehicle_file: ""               # YAML with vehicle/drive/track/sensors (a scenario qualifies): the whole vehicle; "" = one axle (read-only)
+    per_axle_topics: true          # a vehicle's per-axle Float64/UInt8 topics; false: only its all-axle arrays (read-only)
+    array_topics: false            # a vehicle's all-axle arrays axles/<output>, sensors/axles/wheel_speed (read-only)
     realtime_priority: 0           # SCHED_FIFO priority of the loop thread, 1-99 (needs CAP_SYS_NICE); 0 = normal

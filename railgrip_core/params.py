@@ -172,6 +172,11 @@ NODE_SETTING_TABLE: dict[str, tuple[object, str, str, bool, tuple[float, float] 
     "vehicle_file": ("", "-", "YAML with the scenario keys vehicle, drive, track, sensors, contact (a scenario file "
                      "qualifies; other keys ignored): simulate that whole vehicle, one torque_cmd per axle "
                      "(axle_<k>/torque_cmd for N > 1) and the vehicle topics; '' = the single axle", True, None),
+    "per_axle_topics": (True, "-", "publish (and record) the per-axle Float64/UInt8 topics of a vehicle "
+                        "(axle_<k>/..., sensors/axle_<k>/wheel_speed); false: only the all-axle arrays, for speed",
+                        True, None),
+    "array_topics": (False, "-", "publish (and record) the all-axle arrays of a vehicle: axles/<output> "
+                     "(Float64MultiArray; UInt8MultiArray for slip_state) and sensors/axles/wheel_speed", True, None),
     "realtime_priority": (0, "-", "SCHED_FIFO priority of the loop thread, the node's other threads one below "
                           "(1-99; needs CAP_SYS_NICE); 0 = normal scheduling.  Cuts wake-up jitter on a loaded machine (bench/RESULTS_node.md)", True, (0, 99)),
 }

@@ -6,6 +6,9 @@ for every axle) and `/clock`; publishes `torque_cmd` (N = 1) or `axle_<k>/torque
 on sim time.  The pairing of samples, the control instants and the demand are railgrip_core.control.online's:
 the node only wires topics.  A controller that raises or returns a bad command is stopped with one error line;
 the node then publishes nothing more, and the sim's command timeout ramps the torque to zero.
+With `array_topics` (a vehicle sim with `array_topics`) it takes every axle's tooth wheel from one
+`sensors/axles/wheel_speed` array (std_msgs/Float64MultiArray [rad/s], axle 1 first) and sends one `commands`
+array per period instead of N `axle_<k>/torque_cmd`: 4 input topics and 1 output whatever N is.
 
 --params FILE: YAML with the controller's parameters, at the top level or under `controller:` (a scenario file
 works: then its vehicle's axle count and its parameter file's r and J are used), and optionally the node's `n_axles`, `wheel_radius` [m], `publish_rate` [Hz], `demand_per_period`,
@@ -40,6 +43,8 @@ SETTINGS: dict[str, tuple[Any, str, str]] = {
                           "drive --use-sim-time); false: the latest one holds"),
     "publish_every_sample": (False, "-", "also re-send the held commands at every sample (a sim in lockstep "
                              "takes one command per publish period)"),
+    "array_topics": (False, "-", "take the tooth wheels from sensors/axles/wheel_speed and send one `commands` "
+                     "array per period (the sim's all-axle topics) instead of the per-axle topics"),
 }
 _CLOCK = struct.Struct("<iI")
 _FLUSH_PERIOD = 0.02  # [s] wall: the pending commands' flush timer, and the longest wait for an input
@@ -158,7 +163,9 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from railgrip_core.topics import COMMANDS_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC
 
     from .command_intake import take_all, taken_by_caller
     from .conversions import COMMAND_QOS, STATE_QOS, StartupError
@@ -174,16 +181,23 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
             except (RailgripError, ValueError) as err:
                 raise StartupError(str(err)) from None
             n = s["n_axles"]
-            self._pubs = [self.create_publisher(Float64, t, COMMAND_QOS) for t in command_topics(n)]
+            self._arrays = bool(s["array_topics"])
+            self._pubs = ([self.create_publisher(Float64MultiArray, COMMANDS_TOPIC, COMMAND_QOS)] if self._arrays
+                          else [self.create_publisher(Float64, t, COMMAND_QOS) for t in command_topics(n)])
             group = taken_by_caller() if loop_takes_inputs else None
             clock = self.create_subscription(Clock, "/clock", self._on_clock, STATE_QOS, raw=True,
                                              callback_group=group)
             self._inputs = [self.create_subscription(
                 Float64, "sensors/vehicle_speed", lambda d: self._fed(self.loop.vehicle_speed, cdr.decode_float64(d)),
                 STATE_QOS, raw=True, callback_group=group)]
-            self._inputs += [self.create_subscription(Float64, topic, self._wheel_callback(k), STATE_QOS, raw=True,
-                                                      callback_group=group)
-                             for k, topic in enumerate(wheel_topics(n))]
+            if self._arrays:
+                self._inputs.append(self.create_subscription(Float64MultiArray, MEASURED_WHEEL_SPEEDS_TOPIC,
+                                                             self._on_wheel_speeds, STATE_QOS, raw=True,
+                                                             callback_group=group))
+            else:
+                self._inputs += [self.create_subscription(Float64, topic, self._wheel_callback(k), STATE_QOS,
+                                                          raw=True, callback_group=group)
+                                 for k, topic in enumerate(wheel_topics(n))]
             self._inputs_matched = False
             demand = self.create_subscription(Float64, "traction_demand",
                                               lambda d: self._fed(self.loop.demand, cdr.decode_float64(d)),
@@ -232,6 +246,20 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
         def _wheel_callback(self, k: int):
             return lambda d: self._fed(lambda v: self.loop.wheel_speed(k, v), cdr.decode_float64(d))
 
+        def _on_wheel_speeds(self, data: bytes) -> None:
+            """One `sensors/axles/wheel_speed` array: axle k's reading is its k-th value (the loop pairs each
+            axle's k-th reading with the k-th /clock, as from the per-axle topics)."""
+            values = cdr.decode_float64_array(data)
+            if len(values) != self.loop.n_axles:
+                self.get_logger().error(f"{MEASURED_WHEEL_SPEEDS_TOPIC} holds {len(values)} values, n_axles is "
+                                        f"{self.loop.n_axles}: ignored", throttle_duration_sec=1.0)
+                return
+            self._fed(self._feed_wheels, values)
+
+        def _feed_wheels(self, values) -> None:
+            for k, value in enumerate(values):
+                self.loop.wheel_speed(k, value)
+
         def _on_clock(self, data: bytes) -> None:
             # The loop pairs the k-th message of every input topic with the k-th /clock (Float64 has no stamp), so
             # no sample may be missed: a /clock is answered only once every input has its publisher (a sim in
@@ -247,8 +275,11 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
             if not self._pending or not all(pub.get_subscription_count() for pub in self._pubs):
                 return
             for commands in self._pending:
-                for pub, value in zip(self._pubs, commands):
-                    pub.publish(cdr.encode_float64(value))
+                if self._arrays:
+                    self._pubs[0].publish(cdr.encode_float64_array(commands))
+                else:
+                    for pub, value in zip(self._pubs, commands):
+                        pub.publish(cdr.encode_float64(value))
                 self.published += 1
             self._pending.clear()
 

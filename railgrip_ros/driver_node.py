@@ -2,7 +2,9 @@
 
 A vehicle scenario (railgrip_core.scenario.VEHICLE_KEYS) has one demand per axle: axle k's (`torque`, the same
 for all, or its `torque_per_axle` table) goes on `axle_<k>/torque_cmd` (`torque_cmd` for N = 1), or on the k-th
-`--topic` given (the hook for a node between driver and sim, e.g. an anti-slip controller).
+`--topic` given (the hook for a node between driver and sim, e.g. an anti-slip controller).  `--arrays`: every
+axle's demand in one std_msgs/Float64MultiArray per period on `commands` (axle 1 first; the sim's all-axle
+command topic), one message per period instead of N.
 
 Two clocks:
 * wall (default): a timer at the publish rate; t = 0 at the first command.
@@ -29,7 +31,7 @@ import time
 from railgrip_core import cdr
 from railgrip_core.errors import RailgripError
 from railgrip_core.scenario import load_scenario
-from railgrip_core.topics import CLOCK_TOPIC, COMMAND_TOPIC, command_topic
+from railgrip_core.topics import CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, command_topic
 
 from . import split_ros_args
 
@@ -55,9 +57,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="publish axle k's demand on the k-th NAME (repeat once per axle; once: the one "
                              "demand for all axles, e.g. traction_demand; default torque_cmd, or "
                              "axle_<k>/torque_cmd for a vehicle)")
+    parser.add_argument("--arrays", action="store_true",
+                        help=f"send every axle's demand in one Float64MultiArray per period on `{COMMANDS_TOPIC}` "
+                             "(a vehicle scenario; the sim's all-axle command topic)")
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
+        if args.arrays and (args.topic or not scenario.is_vehicle):
+            raise ValueError("--arrays sends a vehicle scenario's demands on `commands`: it takes no --topic and "
+                             f"needs a vehicle scenario ({args.scenario} is {'one' if scenario.is_vehicle else 'not'})")
         topics = demand_topics(scenario, args.topic)
     except (RailgripError, ValueError) as err:
         print(f"railgrip drive: {err}", file=sys.stderr)
@@ -75,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = start_ros("railgrip drive", ["railgrip_drive", *ros_args])
     if stop is None:
         return 2
-    node = DriverNode(scenario, rate, args.use_sim_time, max(0, args.lookahead), topics)
+    node = DriverNode(scenario, rate, args.use_sim_time, max(0, args.lookahead), topics, arrays=args.arrays)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     if args.rt_priority > 0:
@@ -138,11 +146,13 @@ def period_mean(profile, t_ns: int, period: float) -> float:
     return float(profile.integral(t + period) - profile.integral(t)) / period
 
 
-def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, topics: list[str] | None = None):
-    """The driver node (built lazily so this module imports without rclpy)."""
+def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, topics: list[str] | None = None, *,
+               arrays: bool = False):
+    """The driver node (built lazily so this module imports without rclpy).  `arrays`: one Float64MultiArray of
+    every axle's demand per period on `commands` instead of one Float64 per axle."""
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, Float64MultiArray
 
     from .command_intake import taken_by_caller
     from .conversions import COMMAND_QOS, STATE_QOS
@@ -158,8 +168,10 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
             # sim-time mode: period k's command, computed once per run (the same floats as period_mean)
             n = int(math.ceil(scenario.duration * rate)) + 1 if self.sim_time else 0
             self.tables = [profile.period_means(self.period, n) for profile in self.profiles]
-            self.pubs = [self.create_publisher(Float64, topic, COMMAND_QOS)
-                         for topic in (topics or demand_topics(scenario, []))]
+            self.arrays = arrays
+            self.pubs = ([self.create_publisher(Float64MultiArray, COMMANDS_TOPIC, COMMAND_QOS)] if arrays else
+                         [self.create_publisher(Float64, topic, COMMAND_QOS)
+                          for topic in (topics or demand_topics(scenario, []))])
             self.sent = 0
             self.done = False
             self._next = 0  # index of the next period to send a command for (sim-time mode)
@@ -179,9 +191,13 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
 
         def command(self, t_ns: int, k: int | None = None) -> None:
             """Each axle's mean demand over [t, t + P] (period k of the run's table if given and in it)."""
-            for pub, profile, table in zip(self.pubs, self.profiles, self.tables):
-                m = float(table[k]) if k is not None and k < len(table) else period_mean(profile, t_ns, self.period)
-                pub.publish(cdr.encode_float64(m))
+            means = [float(table[k]) if k is not None and k < len(table) else period_mean(profile, t_ns, self.period)
+                     for profile, table in zip(self.profiles, self.tables)]
+            if self.arrays:
+                self.pubs[0].publish(cdr.encode_float64_array(means))
+            else:
+                for pub, m in zip(self.pubs, means):
+                    pub.publish(cdr.encode_float64(m))
             self.sent += len(self.pubs)
             if t_ns >= self.end_ns:
                 self.done = True

@@ -19,6 +19,11 @@ A vehicle scenario (any of railgrip_core.scenario.VEHICLE_KEYS): the sim gets `v
 simulates the whole vehicle; the driver sends each axle's demand on `axle_<k>/torque_cmd`, in lock-step (a period
 runs when every axle has its command), and the summary is per axle.
 
+`--arrays` (a vehicle scenario) runs the whole stack on the all-axle topics: the sim publishes and records only its
+arrays (`per_axle_topics` false, `array_topics` true), the driver sends one `commands` array per period, and
+an anti-slip node takes `sensors/axles/wheel_speed` and sends `commands`.  The bag loads, inspects and
+re-simulates like any other.
+
 A scenario with a `controller:` adds the anti-slip node (`railgrip antislip`) between them, in lock-step too:
 the driver publishes `traction_demand`, the controller each axle's `torque_cmd`.  A controller of your own
 node is not in lock-step: run `railgrip sim` and publish `torque_cmd` (README).
@@ -50,8 +55,8 @@ from .stopping import install, no_bag_line
 
 
 def params_document(scenario: Scenario, bag: str, *, fast: bool, scenario_file: str,
-                    realtime_priority: int = 0, overwrite: bool = False) -> dict:
-    """The sim's params file for a scenario run."""
+                    realtime_priority: int = 0, overwrite: bool = False, arrays: bool = False) -> dict:
+    """The sim's params file for a scenario run; `arrays`: the all-axle topics instead of the per-axle ones."""
     values: dict[str, object] = {k: float(v) for k, v in scenario.params.as_dict().items()}
     init = scenario.initial_state
     values.update({
@@ -63,6 +68,8 @@ def params_document(scenario: Scenario, bag: str, *, fast: bool, scenario_file: 
         "scenario_file": scenario_file, "realtime_priority": int(realtime_priority),
         "vehicle_file": scenario_file if scenario.is_vehicle else "",
     })
+    if arrays:
+        values.update({"per_axle_topics": False, "array_topics": True})
     return {NODE_NAME: {"ros__parameters": values}}
 
 
@@ -72,15 +79,16 @@ def driver_topics(scenario: Scenario) -> list[str]:
     return [TRACTION_DEMAND_TOPIC] if scenario.controller is not None else []
 
 
-def antislip_command(scenario: Scenario, scenario_file: str, log: list[str]) -> list[str]:
+def antislip_command(scenario: Scenario, scenario_file: str, log: list[str], arrays: bool = False) -> list[str]:
     """The anti-slip node between driver and sim, in lock-step with them: it takes the k-th demand for period k
-    and sends every axle a command for every period (the controller decides at its own rate)."""
+    and sends every axle a command for every period (the controller decides at its own rate); `arrays`: on the
+    all-axle topics."""
     n_axles = scenario.vehicle.n_axles
     radius = scenario.vehicle.axles[0].params.wheel_radius
     return _railgrip("antislip", "--params", scenario_file, "--vehicle", scenario.parameters_file,
                      "--ros-args", "-p", f"n_axles:={n_axles}", "-p", f"wheel_radius:={radius!r}",
                      "-p", f"publish_rate:={float(scenario.publish_rate)!r}", "-p", "demand_per_period:=true",
-                     "-p", "publish_every_sample:=true", *log[1:])
+                     "-p", "publish_every_sample:=true", "-p", f"array_topics:={str(arrays).lower()}", *log[1:])
 
 
 def _railgrip(*args: str) -> list[str]:
@@ -112,6 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lookahead", type=int, default=20, metavar="N",
                         help="periods of commands the driver keeps ahead of /clock (default 20; 0 = one DDS round "
                              "trip per period)")
+    parser.add_argument("--arrays", action="store_true",
+                        help="a vehicle scenario on the all-axle topics: the sim publishes and records its arrays "
+                             "only, the driver (or the anti-slip node) sends one `commands` array per period")
     parser.add_argument("--log-level", default="warn", help="ROS log level of the two nodes (default warn)")
     args = parser.parse_args(argv)
     from railgrip_core.batch import parse_set  # the same NAME=VALUE rules as `railgrip simulate`
@@ -121,6 +132,10 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario, parse_set(args.set))
     except (RailgripError, ValueError) as err:
         print(f"railgrip run: {err}", file=sys.stderr)
+        return 2
+    if args.arrays and not scenario.is_vehicle:
+        print(f"railgrip run: --arrays needs a vehicle scenario (the all-axle topics are the vehicle layout's); "
+              f"{args.scenario} has none of the vehicle keys", file=sys.stderr)
         return 2
     for note in scenario.notes:
         print(f"note: {note}")
@@ -133,16 +148,19 @@ def main(argv: list[str] | None = None) -> int:
         params_file = Path(tmp) / "railgrip_sim.yaml"
         params_file.write_text(yaml.safe_dump(params_document(
             scenario, out, fast=args.fast, scenario_file=os.path.abspath(args.scenario),
-            realtime_priority=args.rt_priority, overwrite=args.overwrite), sort_keys=False))
+            realtime_priority=args.rt_priority, overwrite=args.overwrite, arrays=args.arrays), sort_keys=False))
         mode = "lock-step, as fast as possible" if args.fast else "real time"
         print(f"railgrip run: {scenario.duration:g} s of {args.scenario} ({mode}) -> {out}", flush=True)
         start = time.monotonic()
         sim = subprocess.Popen(_railgrip("sim", "--ros-args", "--params-file", str(params_file), *log[1:]))
         ahead = ["--lookahead", str(args.lookahead), "--rt-priority", str(max(args.rt_priority - 1, 0) if not args.fast else 0)]
         topics = [arg for topic in driver_topics(scenario) for arg in ("--topic", topic)]
+        if args.arrays and scenario.controller is None:
+            topics = ["--arrays"]
         controller = None
         if scenario.controller is not None:  # up before the driver's first demand
-            controller = subprocess.Popen(antislip_command(scenario, os.path.abspath(args.scenario), log))
+            controller = subprocess.Popen(antislip_command(scenario, os.path.abspath(args.scenario), log,
+                                                           arrays=args.arrays))
         driver = subprocess.Popen(_railgrip("drive", args.scenario, "--use-sim-time", *ahead, *topics, *log))
         while sim.poll() is None and not stop.is_set():
             if driver.poll() not in (None, 0):

@@ -5,7 +5,13 @@ out `wheel_speed`, `vehicle_speed`, `tangential_force`, `slip_velocity`, `applie
 `slip_state` (UInt8), `/clock`, `/diagnostics` (1 Hz wall).  Services `~/reset` (Trigger), `~/pause` (SetBool).
 With `vehicle_file` (the whole vehicle, railgrip_core.plant.Plant): in `axle_<k>/torque_cmd` per axle (each
 with its own clamp, refusal, timeout ramp and lock-step queue; a lock-step period runs when every axle has its
-command); out the vehicle layout of railgrip_core.topics.vehicle_topics, `joint_states` included.
+command); out the vehicle layout of railgrip_core.topics.vehicle_topics, `joint_states` included.  A vehicle also
+takes `commands` (std_msgs/Float64MultiArray, one torque [N·m] per axle, axle 1 first: ros2_control's forward
+command convention): a valid array is N commands at once, one per axle, each handled as if it had come on that
+axle's `torque_cmd` (latest wins; in lock-step it queues one command on every axle); a wrong length or a value
+that is not finite refuses the whole array (one log line naming the field and the value, counted in
+`commands_rejected`; in lock-step the period it stood for holds every axle's command).  `array_topics` adds the
+all-axle output arrays (`axles/...`, `sensors/axles/wheel_speed`), `per_axle_topics` false drops the per-axle ones.
 
 Design
 * One loop thread does the work of a tick: advance the core by one publish period (physics_rate/publish_rate
@@ -49,7 +55,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, UInt8
+from std_msgs.msg import Float64, Float64MultiArray, UInt8, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from railgrip_core import __version__, cdr
@@ -63,17 +69,19 @@ from railgrip_core.recording import (PROVENANCE, open_topics, open_vehicle_topic
                                     sample_payloads, sample_topics, vehicle_sample_payloads, vehicle_sample_topics)
 from railgrip_core.scenario import load_vehicle_file, same_state_on_every_axle, vehicle_provenance_record
 from railgrip_core.solver import Simulator, State, check_state, steps_per_sample
-from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE,
-                                  STATE_TOPICS, command_topic, vehicle_topics)
+from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, COMMANDS_TYPE, DIAGNOSTICS_TOPIC,
+                                  DIAGNOSTICS_TYPE, FLOAT64_ARRAY_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE, STATE_TOPICS,
+                                  UINT8_ARRAY_TYPE, command_topic, vehicle_topics)
 
-from .axle_command import AxleCommand, CommandCounts, report_counts  # noqa: F401  (CommandCounts: public here)
+from .axle_command import AxleCommand, CommandCounts, array_refusal, report_counts  # noqa: F401  (CommandCounts: public here)
 from .command_intake import CommandIntake, TakeWaiter
 from .conversions import COMMAND_QOS, STATE_QOS, StartupError
 from .realtime import raise_threads
 from .stopping import no_bag_line
 
 _BIG = SETTING_LIMIT
-_MESSAGE_CLASSES = {FLOAT64_TYPE: Float64, "std_msgs/msg/UInt8": UInt8, JOINT_STATE_TYPE: JointState}
+_MESSAGE_CLASSES = {FLOAT64_TYPE: Float64, "std_msgs/msg/UInt8": UInt8, JOINT_STATE_TYPE: JointState,
+                    FLOAT64_ARRAY_TYPE: Float64MultiArray, UINT8_ARRAY_TYPE: UInt8MultiArray}
 SETTINGS = NODE_SETTING_TABLE  # railgrip_core.params: the one table of the node's settings
 RUNTIME_SETTINGS = frozenset(name for name, spec in SETTINGS.items() if not spec[3])
 # Fraction of a model value a FloatingPointRange allows: wide bounds that only catch nonsense (the core checks
@@ -131,6 +139,8 @@ class SimNode(Node):
         self._command_topics = ([command_topic(k, n_axles) for k in range(1, n_axles + 1)] if self._vehicle
                                 else [COMMAND_TOPIC])
         self._axles = [AxleCommand(topic) for topic in self._command_topics]
+        self._per_axle, self._arrays = self._output_choice()
+        self._array_counts = CommandCounts()  # what became of the `commands` arrays (a vehicle's)
 
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
@@ -145,7 +155,8 @@ class SimNode(Node):
         if self._vehicle is None:
             outputs = {topic: msgtype for topic, (msgtype, _) in STATE_TOPICS.items()}
         else:  # in the order of recording.vehicle_sample_topics
-            outputs = {t: m for t, m in vehicle_topics(n_axles, with_commands=False).items() if t != CLOCK_TOPIC}
+            outputs = {t: m for t, m in vehicle_topics(n_axles, with_commands=False, per_axle=self._per_axle,
+                                                       arrays=self._arrays).items() if t != CLOCK_TOPIC}
         self._pubs = {topic: self.create_publisher(_MESSAGE_CLASSES[msgtype], topic, STATE_QOS)
                       for topic, msgtype in outputs.items()}
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, STATE_QOS)
@@ -159,6 +170,8 @@ class SimNode(Node):
             self.sink = self._open_bag(s["record_path"], params)
             self._command_channels = [self.sink.channel(qualified(topic, self.get_namespace()))  # as the bag stores it
                                       for topic in self._command_topics]
+            if self._vehicle is not None:
+                self._array_channel = self.sink.channel(qualified(COMMANDS_TOPIC, self.get_namespace()))
         # Last: commands that arrive before the executor spins wait in the reader's history, and opening the bag
         # (its writer process) takes ~0.5 s; what overflowed then has no earlier number to show a gap against
         # (CommandCounts), so that wait is kept out of the command path.
@@ -170,8 +183,25 @@ class SimNode(Node):
         self._command_subs = [self.create_subscription(Float64, topic, self._on_command_of(i), COMMAND_QOS, raw=True,
                                                        callback_group=self._intake)
                               for i, topic in enumerate(self._command_topics)]
+        if self._vehicle is not None:  # the all-axle array: taken like the others, after them (drain_commands)
+            self._command_subs.append(self.create_subscription(
+                Float64MultiArray, COMMANDS_TOPIC, self._on_command_of(len(self._axles)), COMMAND_QOS, raw=True,
+                callback_group=self._intake))
         self._waiter = TakeWaiter(self._command_subs, self.context) if self._lockstep else None
         self._thread = threading.Thread(target=self._loop, name="railgrip-loop", daemon=True)
+
+    def _output_choice(self) -> tuple[bool, bool]:
+        """(per-axle topics, all-axle arrays) from `per_axle_topics` and `array_topics`; a StartupError naming
+        them where they make no sense (no output at all; arrays of the single-axle layout, which has none)."""
+        per_axle, arrays = bool(self.settings["per_axle_topics"]), bool(self.settings["array_topics"])
+        if not (per_axle or arrays):
+            raise StartupError("parameters `per_axle_topics` and `array_topics` are both false: the sim would "
+                               "publish no state; set one of them true")
+        if self._vehicle is None and (arrays or not per_axle):
+            raise StartupError(f"parameters `per_axle_topics` = {str(per_axle).lower()}, `array_topics` = "
+                               f"{str(arrays).lower()}: the all-axle arrays are the vehicle layout's; set "
+                               f"`vehicle_file` (a one-axle vehicle has them too)")
+        return per_axle, arrays
 
     def _make_plant(self, path: str, params, state: State):
         """The vehicle of `vehicle_file` on the node's model parameters, at the initial state on every axle:
@@ -289,7 +319,7 @@ class SimNode(Node):
         reader's history (bench/bench_flood.py); a direct take is the same rcl call without the task machinery,
         and the burst is handled under one lock (and under the intake's lock: in order, whoever takes)."""
         total = 0
-        for axle, sub in enumerate(self._command_subs):
+        for axle, sub in enumerate(self._command_subs):  # axle len(self._axles): the all-axle `commands`
             batch = []
             with self._intake.lock:
                 with sub.handle:
@@ -306,7 +336,10 @@ class SimNode(Node):
     def _take_commands(self, batch, axle: int = 0) -> None:
         """Commands of one axle in the order received, (raw CDR, message info) each: recorded, then queued
         (lock-step) or held (latest wins; the ones a newer command replaced before any tick are counted as
-        superseded)."""
+        superseded).  `axle` = the number of axles: the all-axle `commands` arrays (`_take_arrays`)."""
+        if axle == len(self._axles):
+            self._take_arrays(batch)
+            return
         target = self._axles[axle]
         counts = target.counts
         values = []
@@ -331,13 +364,10 @@ class SimNode(Node):
                 self._cmd_seq += 1
                 valid = accepted(value)  # the command rule: railgrip_core.command_rule
                 clamped = clamp(value, limit) if valid else value
-                if self._lockstep:
-                    target.queue.append(clamped if valid else None)  # one command per period, in order
+                if self._lockstep and not valid:
+                    target.queue.append(None)  # one command per period, in order: this period holds
                 elif valid:
-                    if target.unused:  # the held command never reached a physics step: the newer one wins
-                        counts.superseded += 1
-                    target.unused = True
-                    target.hold(clamped, t_ns)
+                    self._hold_or_queue(target, clamped, t_ns)
                 if not valid:
                     counts.rejected += 1
                     rejected = value
@@ -350,6 +380,63 @@ class SimNode(Node):
         if clamped_one is not None:
             self.get_logger().warning(f"{target.topic} {clamped_one[0]!r} N·m clamped to {clamped_one[1]!r} "
                                       "(max_torque)", throttle_duration_sec=1.0)
+
+    def _hold_or_queue(self, target: AxleCommand, clamped: float, t_ns: int) -> None:
+        """A valid command of one axle (clamped already), under the lock: queued (lock-step, one per period) or
+        held from the next physics step (the held one, if no tick used it yet, counted as superseded)."""
+        if self._lockstep:
+            target.queue.append(clamped)
+            return
+        if target.unused:  # the held command never reached a physics step: the newer one wins
+            target.counts.superseded += 1
+        target.unused = True
+        target.hold(clamped, t_ns)
+
+    def _take_arrays(self, batch) -> None:
+        """All-axle `commands` arrays in the order received: recorded, then each refused whole
+        (`array_refusal`: counted, logged, in lock-step a None on every axle's queue) or its values handled as
+        one command per axle (`_hold_or_queue`).  The arrays' own sequence numbers give their DDS losses."""
+        counts = self._array_counts
+        arrays = []
+        for data, info in batch:
+            counts.arrived(info)
+            try:
+                arrays.append(cdr.decode_float64_array(data))
+            except RailgripError as err:
+                counts.undecodable += 1
+                self.get_logger().warning(f"{COMMANDS_TOPIC}: undecodable message ignored ({err})",
+                                          throttle_duration_sec=1.0)
+        if not arrays:
+            return
+        limit = self.settings["max_torque"]
+        refused = clamped_one = None
+        with self._cond:
+            t_ns = self.sim.time_ns
+            if self.sink is not None:
+                self.sink.write_period(t_ns, [self._array_channel] * len(arrays),
+                                       [cdr.encode_float64_array(values) for values in arrays])
+            for values in arrays:
+                self._cmd_seq += 1
+                why = array_refusal(values, len(self._axles))
+                if why is not None:
+                    counts.rejected += 1
+                    refused = why
+                    if self._lockstep:
+                        for target in self._axles:
+                            target.queue.append(None)
+                    continue
+                for target, value in zip(self._axles, values):
+                    clamped = clamp(value, limit)
+                    if clamped != value:
+                        clamped_one = (target.topic, value, clamped)
+                    self._hold_or_queue(target, clamped, t_ns)
+            self._cond.notify_all()
+        if refused is not None:
+            self.get_logger().warning(f"{COMMANDS_TOPIC} refused: {refused}; every axle holds its command",
+                                      throttle_duration_sec=1.0)
+        if clamped_one is not None:
+            self.get_logger().warning(f"{COMMANDS_TOPIC} value for {clamped_one[0]} {clamped_one[1]!r} N·m clamped "
+                                      f"to {clamped_one[2]!r} (max_torque)", throttle_duration_sec=1.0)
 
     def _on_reset(self, request, response):
         with self._lock:
@@ -423,7 +510,8 @@ class SimNode(Node):
         # vehicle_sample_topics.
         vehicle = self._vehicle is not None
         pubs = list(self._pubs.values()) + [self._clock_pub]
-        topics = (vehicle_sample_topics(len(self._axles), self.get_namespace()) if vehicle
+        per_axle, arrays = self._per_axle, self._arrays
+        topics = (vehicle_sample_topics(len(self._axles), self.get_namespace(), per_axle, arrays) if vehicle
                   else sample_topics(self.get_namespace()))
         assert len(topics) == len(pubs)
         # The applied torque first (a command's first visible effect, what a controller waits for), /clock still
@@ -499,7 +587,7 @@ class SimNode(Node):
             t_ns = int(out.time_ns[0])
             if vehicle:
                 slipped = int(out.slipped[0].any())
-                payloads = vehicle_sample_payloads(out)
+                payloads = vehicle_sample_payloads(out, 0, per_axle, arrays)
             else:
                 slipped = int(out.slipped[0])
                 payloads = sample_payloads(t_ns, float(out.wheel_speed[0]), float(out.vehicle_speed[0]),
@@ -581,7 +669,7 @@ class SimNode(Node):
             "contact": "slip" if st["slip_ticks"] else "adhesion",
             "applied_torque_Nm": ",".join(f"{axle.applied:.3f}" for axle in self._axles),  # per axle
             "command_timed_out": str(any(axle.timed_out for axle in self._axles)).lower(),
-            **report_counts([axle.counts for axle in self._axles], self._cmd_seq),
+            **report_counts([axle.counts for axle in self._axles] + [self._array_counts], self._cmd_seq),
         }
         message = (f"{st['overruns_window']} overruns in the last second" if warn else phase)
         data = cdr.encode_diagnostics(t_ns, f"{NODE_NAME}: loop", 1 if warn else 0, message, "railgrip", values)
@@ -601,7 +689,8 @@ class SimNode(Node):
             if self._vehicle is None:
                 open_topics(writer, with_diagnostics=True, namespace=self.get_namespace())
             else:
-                open_vehicle_topics(writer, len(self._axles), namespace=self.get_namespace())
+                open_vehicle_topics(writer, len(self._axles), namespace=self.get_namespace(), per_axle=self._per_axle,
+                                    arrays=self._arrays, with_array_commands=True)
                 writer.add_topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE)
         except OutputPathError as err:
             raise StartupError(str(err)) from None
