@@ -15,6 +15,7 @@ from typing import Mapping
 import numpy as np
 
 from .bag import BagRun, JointStates, TopicSeries
+from .command_rule import array_refusal
 from .errors import BagError
 from .topics import (ARRAY_OF, AXLE_TOPICS, COMMAND_TYPE, COMMANDS_TOPIC, COMMANDS_TYPE, FLOAT64_TYPE,
                      JOINT_STATE_TYPE, JOINT_STATES_TOPIC, MEASURED_VEHICLE_SPEED_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC,
@@ -53,15 +54,15 @@ class Series:
                 ) -> "Series":
         """Axle `axle`'s commands (0 = leading): its own Float64 topic's, and item `axle` of every all-axle
         `commands` array, merged in arrival order (an array and a Float64 of one sim time: the Float64 first).
-        An array the sim refused (not N values) is NaN here, as a refused Float64 is recorded."""
+        An array the sim refused (`command_rule.array_refusal`: not N finite values) is NaN on every axle here,
+        as a refused Float64 is recorded."""
         own = cls.of(per_axle)
         if commands is None or commands.msgtype != COMMANDS_TYPE or not len(commands.log_time_ns):
             return own
         rows = commands.values
-        if isinstance(rows, np.ndarray) and rows.ndim == 2:
-            column = rows[:, axle] if rows.shape[1] == n_axles else np.full(len(rows), np.nan)
-        else:  # arrays of different lengths: the generic decoder's dicts
-            column = np.array([m["data"][axle] if len(m["data"]) == n_axles else np.nan for m in rows], dtype=float)
+        if not (isinstance(rows, np.ndarray) and rows.ndim == 2):  # arrays of different lengths: decoded dicts
+            rows = [m["data"] for m in rows]
+        column = np.array([row[axle] if array_refusal(row, n_axles) is None else np.nan for row in rows], dtype=float)
         if not len(own):
             return cls(commands.log_time_ns, commands.t, np.asarray(column, dtype=float))
         log = np.concatenate([own.log_time_ns, commands.log_time_ns])

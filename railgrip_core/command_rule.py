@@ -3,7 +3,9 @@
 One home for the node (`railgrip_ros/axle_command.py`), the in-process closed loop (`control/loop.py`) and the
 re-simulation of a node's bag (`testing.py`), so the three cannot drift apart:
 
-1. **Refusal.** A command that is not a finite number is refused; the held command stays (`accepted`).
+1. **Refusal.** A command that is not a finite number is refused; the held command stays (`accepted`).  An
+   all-axle command (one value per axle) is refused whole unless it holds one finite value per axle
+   (`array_refusal`).
 2. **Clamp.** A command is applied clamped to [-max_torque, max_torque] [N·m] (`clamp`).
 3. **Hold.** The last valid command holds over every physics step that starts at or after its arrival.
 4. **Timeout ramp.** Once `command_timeout` [ns of sim time] has passed since the last valid command (0 = never),
@@ -20,6 +22,18 @@ from typing import Callable
 def accepted(value: float) -> bool:
     """Rule 1: only a finite command is taken."""
     return math.isfinite(value)
+
+
+def array_refusal(values, n_axles: int) -> str | None:
+    """Rule 1 for an all-axle command: why it is refused as a whole, or None.  It must hold one value per axle
+    (axle 1 first), each a finite number."""
+    if len(values) != n_axles:
+        return (f"`data` holds {len(values)} values {list(values)!r}; the vehicle has {n_axles} "
+                f"axle{'s' if n_axles != 1 else ''} (one value per axle, axle 1 first)")
+    for i, value in enumerate(values):
+        if not accepted(value):
+            return f"`data[{i}]` = {value!r} is not a finite number"
+    return None
 
 
 def clamp(value: float, limit: float) -> float:

@@ -1,14 +1,14 @@
 """One axle's torque command inside `railgrip_sim`: the held value, the sim time it came, the timeout ramp, the
 lock-step queue and what became of every command.  The single-axle node has one; the vehicle node one per axle
 (each on its own `torque_cmd` topic), so every axle is clamped, refused, timed out and queued on its own.  The
-vehicle's all-axle `commands` array is checked whole (`array_refusal`), then each of its values goes to its
-axle as if it had come on that axle's own topic."""
+vehicle's all-axle `commands` array is checked whole (`command_rule.array_refusal`), then each of its values
+goes to its axle as if it had come on that axle's own topic."""
 
 from __future__ import annotations
 
 from collections import deque
 
-from railgrip_core.command_rule import accepted, clamp, hold_then_ramp, ramp_drop
+from railgrip_core.command_rule import clamp, hold_then_ramp, ramp_drop
 
 from .conversions import SequenceGaps
 
@@ -45,18 +45,6 @@ def report_counts(counts: list[CommandCounts], decoded: int) -> dict[str, str]:
             "commands_superseded": str(sum(c.superseded for c in counts)),
             "commands_rejected": str(sum(c.rejected + c.undecodable for c in counts)),
             "commands_lost_in_dds": str(sum(c.lost_in_dds for c in counts))}
-
-
-def array_refusal(values, n_axles: int) -> str | None:
-    """Why an all-axle `commands` array is refused as a whole, or None: it must hold one value per axle (axle 1
-    first), each a finite number (the command rule's refusal, `railgrip_core.command_rule.accepted`)."""
-    if len(values) != n_axles:
-        return (f"`data` holds {len(values)} values {list(values)!r}; the vehicle has {n_axles} "
-                f"axle{'s' if n_axles != 1 else ''} (one value per axle, axle 1 first)")
-    for i, value in enumerate(values):
-        if not accepted(value):
-            return f"`data[{i}]` = {value!r} is not a finite number"
-    return None
 
 
 class AxleCommand:

@@ -59,7 +59,7 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt8, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from railgrip_core import __version__, cdr
-from railgrip_core.command_rule import accepted, clamp
+from railgrip_core.command_rule import accepted, array_refusal, clamp
 from railgrip_core.errors import OutputPathError, ParameterError, RailgripError
 from railgrip_core.bag_process import RemoteBagWriter
 from railgrip_core.output_path import check_output_path, relative_to_bag
@@ -73,7 +73,7 @@ from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, CO
                                   DIAGNOSTICS_TYPE, FLOAT64_ARRAY_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE, STATE_TOPICS,
                                   UINT8_ARRAY_TYPE, command_topic, vehicle_topics)
 
-from .axle_command import AxleCommand, CommandCounts, array_refusal, report_counts  # noqa: F401  (CommandCounts: public here)
+from .axle_command import AxleCommand, CommandCounts, report_counts  # noqa: F401  (CommandCounts: public here)
 from .command_intake import CommandIntake, TakeWaiter
 from .conversions import COMMAND_QOS, STATE_QOS, StartupError
 from .realtime import raise_threads
