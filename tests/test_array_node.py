@@ -1,0 +1,176 @@
+"""The all-axle topics over DDS: the sim driven in lock-step through `commands` alone, with both its per-axle
+topics and its arrays on; refused arrays; and `railgrip run --arrays`, open loop and around a controller.
+
+Every wait asks whether a value was ever received (`RosTestNode.wait_seen`), never what the latest one is; the
+lock-step sim runs a period only when every axle has its command, so the test paces it message by message."""
+
+from __future__ import annotations
+
+import math
+import signal
+import struct
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import PARAMS, REPO, _lock_domain, needs_ros, output, railgrip_cmd, wait_for
+from railgrip_core.scenario import load_scenario
+from railgrip_core.testing import assert_matches_resimulation, load_run
+from railgrip_core.topics import AXLE_TOPICS, vehicle_topics
+
+pytestmark = [needs_ros, pytest.mark.ros]
+
+N = 2
+VEHICLE = {"vehicle": {"axles": [{"position": 0.0}, {"position": 2.5}]}}
+NAN = float("nan")
+# what the test sends on `commands`, one message per lock-step period, and what each period applies [N·m]
+SENT = [[1000.0, 2000.0], [1500.0, 2500.0], [1.0, 2.0, 3.0], [NAN, 5.0], [3000.0, 4000.0]]
+APPLIED = [(1000.0, 2000.0), (1500.0, 2500.0), (1500.0, 2500.0), (1500.0, 2500.0), (3000.0, 4000.0)]
+
+
+def _bits(values) -> bytes:
+    return struct.pack(f"<{len(values)}d", *values)
+
+
+@pytest.fixture
+def array_sim(ros_node, start_railgrip, tmp_path, request):
+    ns = "a_" + "".join(c if c.isalnum() else "_" for c in request.node.name)[:40]
+    path = tmp_path / "vehicle.yaml"
+    path.write_text(yaml.safe_dump(VEHICLE))
+    outputs = {t: m for t, m in vehicle_topics(N, with_commands=False, per_axle=True, arrays=True).items()}
+    keys = {t: f"/{ns}/{t}" if not t.startswith("/") else t for t in outputs}
+    subs = []
+    for t, m in outputs.items():
+        if t == "/clock":
+            continue
+        ros_node.clear(keys[t])
+        subs.append(ros_node.collect(keys[t], m))
+    ros_node.clear("/diagnostics")
+    ros_node.collect("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+    from std_msgs.msg import Float64MultiArray
+
+    from railgrip_ros.conversions import COMMAND_QOS
+    commands = ros_node.publisher(Float64MultiArray, f"/{ns}/commands", COMMAND_QOS)
+    bag = tmp_path / "arrays.mcap"
+    proc = start_railgrip("sim", "--params", PARAMS, "--ros-args", "-r", f"__ns:=/{ns}", "-p", "command_timeout:=0.0",
+                          "-p", "publish_rate:=100.0", "-p", f"vehicle_file:={path}", "-p", "lockstep:=true",
+                          "-p", "real_time_factor:=0.0", "-p", "array_topics:=true", "-p", f"record_path:={bag}")
+    wait_for(lambda: commands.get_subscription_count() > 0, "the sim's `commands` subscription", proc=proc)
+    # every output matched before the first period runs (lock-step: none runs before the first command)
+    wait_for(lambda: all(s.get_publisher_count() > 0 for s in subs), "the sim's publishers", proc=proc)
+    return proc, keys, commands, bag
+
+
+def test_lock_step_through_commands_alone_with_refusals_and_arrays_equal_to_the_per_axle_topics(ros_node, array_sim):
+    from std_msgs.msg import Float64MultiArray
+    proc, keys, commands, bag = array_sim
+    applied = keys["axles/applied_torque"]
+    for j, values in enumerate(SENT):  # one period per message, refused ones included
+        commands.publish(Float64MultiArray(data=values))
+        ros_node.wait_seen(applied, lambda v: True, f"period {j + 1} on axles/applied_torque", after=j, proc=proc)
+    assert [tuple(m["data"]) for m in ros_node.values(applied)] == APPLIED
+    # refused, counted, and the node runs on: the diagnostics say 2 of 5 rejected, the last period applied
+    ros_node.wait_seen("/diagnostics", lambda m: any(kv["key"] == "commands_rejected" and kv["value"] == "2"
+                                                     for kv in m["status"][0]["values"]),
+                       "/diagnostics commands_rejected = 2", proc=proc)
+    assert proc.poll() is None
+    log = output(proc)
+    assert "`data` holds 3 values [1.0, 2.0, 3.0]; the vehicle has 2 axles" in log, log
+    # every array carries exactly its per-axle topics' values, period by period
+    for name, (msgtype, _) in AXLE_TOPICS.items():
+        arrays = [m["data"] for m in ros_node.values(keys[f"axles/{name}"])]
+        assert len(arrays) == len(SENT)
+        for k in range(1, N + 1):
+            per_axle = ros_node.values(keys[f"axle_{k}/{name}"])
+            column = [row[k - 1] for row in arrays]
+            assert (per_axle == column) if msgtype.endswith("UInt8") else (_bits(per_axle) == _bits(column)), name
+    wheels = [m["data"] for m in ros_node.values(keys["sensors/axles/wheel_speed"])]
+    for k in range(1, N + 1):
+        assert _bits(ros_node.values(keys[f"sensors/axle_{k}/wheel_speed"])) == _bits([row[k - 1] for row in wheels])
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    run = load_run(bag)  # both layouts in one bag: read from the per-axle topics, the commands from the arrays
+    assert len(run) == len(SENT)
+    np.testing.assert_array_equal(run.axle(1).torque_cmd.values, [1000.0, 1500.0, NAN, NAN, 3000.0])
+    np.testing.assert_array_equal(run.axle(2).torque_cmd.values, [2000.0, 2500.0, NAN, NAN, 4000.0])
+    np.testing.assert_array_equal(run.axle(2).applied_torque, [a[1] for a in APPLIED])
+
+
+def test_per_axle_topics_off_without_arrays_is_a_named_startup_error(railgrip, tmp_path):
+    path = tmp_path / "vehicle.yaml"
+    path.write_text(yaml.safe_dump(VEHICLE))
+    r = railgrip("sim", "--params", PARAMS, "--ros-args", "-p", f"vehicle_file:={path}",
+                 "-p", "per_axle_topics:=false", timeout=60)
+    assert r.returncode == 2 and "`per_axle_topics` and `array_topics` are both false" in r.stderr, r.stderr
+    r = railgrip("sim", "--params", PARAMS, "--ros-args", "-p", "array_topics:=true", timeout=60)
+    assert r.returncode == 2 and "`vehicle_file`" in r.stderr, r.stderr
+
+
+def test_run_arrays_open_loop_sends_one_array_per_period_and_resimulates_bit_for_bit(railgrip, tmp_path):
+    path = tmp_path / "two.yaml"
+    path.write_text(yaml.safe_dump({
+        "parameters": str(PARAMS), "duration": 0.3, "publish_rate": 1000.0, **VEHICLE,
+        "drive": {"time_constant": 0.01},
+        "torque_per_axle": [[[0.0, 0.0], [0.3, 9000.0]], [[0.0, 3000.0], [0.3, 3000.0]]]}))
+    bag = tmp_path / "two.mcap"
+    r = railgrip("run", path, "--out", bag, "--fast", "--arrays", timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "railgrip drive: 301 commands sent" in r.stderr, r.stderr  # one array per period, not one per axle
+    run = load_run(bag)
+    assert run.n_axles == 2 and len(run) == 300
+    assert not any(t.startswith("/axle_") and not t.endswith("torque_cmd") for t in run.topics), sorted(run.topics)
+    assert len(run.topics["/commands"].t) == 301 and not len(run.topics["/axle_1/torque_cmd"].t)
+    scenario = load_scenario(path)
+    t0 = np.round(np.arange(300) * 1e-3 * 1e9).astype(np.int64) * 1e-9
+    for k, table in enumerate(scenario.torque_per_axle, start=1):
+        expected = (table.integral(t0 + 1e-3) - table.integral(t0)) / 1e-3  # the driver's period means
+        np.testing.assert_array_equal(run.axle(k).torque_cmd.values[:300], expected)
+    assert assert_matches_resimulation(run, input="commands") == "commands"
+    shown = railgrip("inspect", bag, timeout=120)
+    assert shown.returncode == 0 and "axle 2" in shown.stdout, shown.stdout + shown.stderr
+
+
+_HELD: list = []  # domain locks of the closed-loop run, released at the end of the module
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _release_domains():
+    yield
+    for lock in _HELD:
+        lock.close()
+
+
+@pytest.mark.slow
+def test_run_arrays_around_a_controller_equals_simulate_bit_for_bit(ros_env, tmp_path):
+    """The anti-slip node on the arrays (one wheel-speed array in, one `commands` array out per period): the
+    live lock-step run equals the in-process closed loop of `railgrip simulate`, as on the per-axle topics
+    (tests/test_closed_loop_live.py, the same scenario)."""
+    from test_closed_loop_live import SCENARIO
+    path = tmp_path / "closed_loop.yaml"
+    path.write_text(yaml.safe_dump({**SCENARIO, "controller": {"type": "slip_speed", "rate": 100.0}}))
+    bag = tmp_path / "live.mcap"
+    domain, lock = _lock_domain()  # a domain of its own: see test_closed_loop_live
+    _HELD.append(lock)
+    done = subprocess.run(railgrip_cmd("run", path, "--out", bag, "--fast", "--arrays"),
+                          env={**ros_env, "ROS_DOMAIN_ID": str(domain)}, capture_output=True, text=True, timeout=180,
+                          cwd=REPO)
+    assert done.returncode == 0, done.stdout + done.stderr
+    run = load_run(bag)
+    assert run.n_axles == 2 and len(run) == load_scenario(path).n_samples()
+    assert "/commands" in run.topics and "/axle_1/wheel_speed" not in run.topics
+    assert assert_matches_resimulation(run) == "commands"
+    batch_bag = tmp_path / "batch.mcap"
+    done = subprocess.run(railgrip_cmd("simulate", path, "--out", batch_bag), capture_output=True, text=True,
+                          timeout=120, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    batch = load_run(batch_bag)
+    assert len(batch) == len(run)
+    for k in (1, 2):
+        commands = run.axle(k).torque_cmd.values
+        assert len(run) <= len(commands) <= len(run) + 1 and not math.isnan(float(np.sum(commands)))
+        for signal_name in ("applied_torque", "wheel_speed", "tangential_force", "slip_velocity",
+                            "measured_wheel_speed"):
+            np.testing.assert_array_equal(getattr(run.axle(k), signal_name), getattr(batch.axle(k), signal_name),
+                                          err_msg=f"axle {k} {signal_name}: live lock-step != batch closed loop")
