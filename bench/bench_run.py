@@ -4,7 +4,11 @@ factor the run kept.  Not a test: prints figures; with --tree OLD the same runs 
 alternating with this one (OLD, NEW, OLD, NEW ...) so a change of the machine's load hits both.
 
     python bench/bench_run.py [--axles 1 4 16] [--rates 500 1000] [--seconds 2 6] [--fast] [--controller]
-                              [--burners 2] [--tree OLD] [--rounds 1]
+                              [--burners 2] [--tree OLD] [--rounds 1] [--modes per_axle arrays]
+
+--modes: `per_axle` is `railgrip run` as it is by default (a Float64 per axle and output, a command per axle);
+`arrays` is `railgrip run --arrays` (the all-axle arrays only, one `commands` array per period).  This tree runs
+every mode given, OLD only `per_axle`, one after the other for each configuration.
 
 With two --seconds (S1 < S2) each configuration runs at both and the CPU per period is the marginal one,
 (CPU(S2) - CPU(S1)) / (periods(S2) - periods(S1)): start-up (imports, DDS discovery, numba's cache) drops
@@ -87,11 +91,14 @@ def _cpu(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / _TICK
 
 
-def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict) -> dict:
-    """One `railgrip run` of `tree`'s code: CPU [s] per role, wall [s], the printed real-time factor."""
+def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, arrays: bool = False) -> dict:
+    """One `railgrip run` of `tree`'s code (`arrays`: with --arrays): CPU [s] per role, wall [s], the printed
+    real-time factor."""
     cmd = [sys.executable, "-m", "railgrip_ros.cli", "run", str(scenario), "--out", str(out), "--overwrite"]
     if fast:
         cmd.append("--fast")
+    if arrays:
+        cmd.append("--arrays")
     run_env = {**env, "PYTHONPATH": str(tree)}
     start = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=tree, env=run_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -151,9 +158,12 @@ def main() -> int:
     parser.add_argument("--burners", type=int, default=0, help="CPU-bound processes beside the run")
     parser.add_argument("--tree", type=Path, help="another source tree, run alternately as the baseline")
     parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--modes", nargs="+", choices=("per_axle", "arrays"), default=["per_axle"],
+                        help="this tree's topic modes (OLD runs per_axle only)")
     args = parser.parse_args()
     env = ros_env()
-    trees = [("old", args.tree.resolve()), ("new", REPO)] if args.tree else [("new", REPO)]
+    trees = ([("old", args.tree.resolve(), "per_axle")] if args.tree else []) + \
+        [("new", REPO, mode) for mode in args.modes]
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.burners)]
     try:
         with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
@@ -163,22 +173,22 @@ def main() -> int:
                   f"sim time per run{' (marginal CPU between them)' if len(spans) == 2 else ''}, "
                   f"{'observer between driver and sim, ' if args.controller else ''}{args.burners} burner(s); "
                   f"CPU per publish period [ms] by process; load {os.getloadavg()[0]:.1f}")
-            print(f"{'tree':4} {'axles':>5} {'rate':>6} {'sim':>7} {'bag':>7} {'drive':>7} {'antislip':>8} "
+            print(f"{'tree':4} {'mode':8} {'axles':>5} {'rate':>6} {'sim':>7} {'bag':>7} {'drive':>7} {'antislip':>8} "
                   f"{'total':>7} {'RTF':>7} {'late %':>7} {'wall s':>7} exit | sim CPU/tick [ms] and loop stages "
                   f"[us/tick] of the longer run: {' '.join(STAGE_KEYS)} rest")
             for _ in range(args.rounds):
                 for n in args.axles:
                     for rate in args.rates:
-                        for label, tree in trees:
+                        for label, tree, mode in trees:
                             runs = [run_once(tree, scenario_file(tmp, n, rate, sec, args.controller),
-                                             tmp / "run.mcap", args.fast, env) for sec in spans]
+                                             tmp / "run.mcap", args.fast, env, mode == "arrays") for sec in spans]
                             r = runs[-1]
                             cpu0 = runs[0]["cpu"] if len(runs) == 2 else {k: 0.0 for k in ROLES}
                             periods = (spans[-1] - (spans[0] if len(runs) == 2 else 0.0)) * rate
                             per = {k: (v - cpu0[k]) / periods * 1e3 for k, v in r["cpu"].items()}
                             late = f"{r['late'][0] / r['late'][1] * 100:.2f}" if r["late"] else "-"
                             rtf = f"{r['rtf']:.4f}" if r["rtf"] is not None else "-"
-                            print(f"{label:4} {n:5d} {rate:6g} {per['sim']:7.3f} {per['bag']:7.3f} "
+                            print(f"{label:4} {mode:8} {n:5d} {rate:6g} {per['sim']:7.3f} {per['bag']:7.3f} "
                                   f"{per['drive']:7.3f} {per['antislip']:8.3f} {sum(per.values()):7.3f} "
                                   f"{rtf:>7} {late:>7} {r['wall']:7.1f} {r['exit']:4d} | {stage_text(r['diag'])}",
                                   flush=True)

@@ -253,22 +253,34 @@ FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
 UINT8_ARRAY = "std_msgs/msg/UInt8MultiArray"
 _EMPTY_LAYOUT = bytes(8)
 _COUNT = struct.Struct("<I")
+_F8 = np.dtype("<f8")
+_BYTE_TYPES = (np.dtype(np.uint8), np.dtype(np.bool_))  # every value fits a byte as it is
+
+
+@functools.lru_cache(maxsize=256)
+def _array_head(n: int, item_size: int) -> bytes:
+    """Everything before the values of an N-value array with an empty layout (the alignment padding of
+    8-byte items included, none before an empty data)."""
+    pad = bytes(4) if item_size == 8 and n else b""
+    return HEADER_LE + _EMPTY_LAYOUT + _COUNT.pack(n) + pad
 
 
 def encode_float64_array(values) -> bytes:
     """std_msgs/msg/Float64MultiArray of `values` (a 1-D float array or sequence), layout empty: exactly the bytes
     of `encode(FLOAT64_ARRAY, ...)`, the doubles copied as they are."""
-    data = np.ascontiguousarray(values, dtype="<f8")
-    n = len(data)
-    return HEADER_LE + _EMPTY_LAYOUT + _COUNT.pack(n) + (bytes(4) + data.tobytes() if n else b"")
+    if type(values) is not np.ndarray or values.dtype != _F8 or not values.flags.c_contiguous:
+        values = np.ascontiguousarray(values, dtype=_F8)
+    return _array_head(len(values), 8) + values.tobytes()
 
 
 def encode_uint8_array(values) -> bytes:
     """std_msgs/msg/UInt8MultiArray of `values` (each 0..255), layout empty."""
-    data = np.asarray(values)
-    if data.size and (data.min() < 0 or data.max() > 255):
-        raise CdrError(UINT8_ARRAY, f"field `data` must hold values in 0..255, got {data.tolist()!r}")
-    return HEADER_LE + _EMPTY_LAYOUT + _COUNT.pack(len(data)) + data.astype(np.uint8).tobytes()
+    if type(values) is not np.ndarray or values.dtype not in _BYTE_TYPES:
+        values = np.asarray(values)
+        if values.size and (values.min() < 0 or values.max() > 255):
+            raise CdrError(UINT8_ARRAY, f"field `data` must hold values in 0..255, got {values.tolist()!r}")
+        values = values.astype(np.uint8)
+    return _array_head(len(values), 1) + values.tobytes()
 
 
 def decode_float64_array(data: bytes) -> list[float]:
