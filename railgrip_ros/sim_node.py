@@ -94,6 +94,12 @@ _RESEND_CLOCK = 0.1  # [s] wall, while waiting for a command
 # (bench/bench_flood.py, 20 kHz) would otherwise keep the GIL busy and make every GIL hand-off of the loop thread
 # wait a switch interval.  COMMAND_QOS.depth (100) holds 5 ms of a 20 kHz stream, ten times this pause.
 _BURST_PAUSE = 0.0005
+# [s] wall between two looks at which command subscriptions have a publisher: between looks only those are
+# polled each tick, at a look every one (a publisher that matched and left in between may have sent).  An empty
+# rcl take costs ~2.3 us, so a vehicle driven through `commands` alone spent ~40-120 us per tick on its 16 silent
+# axle_<k>/torque_cmd (bench/RESULTS.md).  A message from a publisher not yet seen waits at most this long (in
+# lock-step not at all: the wait set wakes the loop, which then looks at once).
+_POLL_REFRESH = 0.05
 # The stages of a tick timed in /diagnostics (stage_<name>_us): taking the commands (rcl take, decode, queue),
 # stepping the simulator (command rule and advance), encoding the period's messages, publishing them, handing
 # them to the bag writer's process.  The rest of the process's CPU (cpu_per_tick_ms) is the executor, DDS's
@@ -188,6 +194,8 @@ class SimNode(Node):
                 Float64MultiArray, COMMANDS_TOPIC, self._on_command_of(len(self._axles)), COMMAND_QOS, raw=True,
                 callback_group=self._intake))
         self._waiter = TakeWaiter(self._command_subs, self.context) if self._lockstep else None
+        self._polled: list[int] = []  # the command subscriptions drain_commands takes from (those with a publisher)
+        self._poll_refresh = 0.0  # [s] monotonic: when to look again
         self._thread = threading.Thread(target=self._loop, name="railgrip-loop", daemon=True)
 
     def _output_choice(self) -> tuple[bool, bool]:
@@ -319,7 +327,14 @@ class SimNode(Node):
         reader's history (bench/bench_flood.py); a direct take is the same rcl call without the task machinery,
         and the burst is handled under one lock (and under the intake's lock: in order, whoever takes)."""
         total = 0
-        for axle, sub in enumerate(self._command_subs):  # axle len(self._axles): the all-axle `commands`
+        now = time.monotonic()
+        polled = self._polled
+        if now >= self._poll_refresh:  # every subscription this time: one whose publisher left may hold messages
+            self._polled = [i for i, sub in enumerate(self._command_subs) if sub.get_publisher_count()]
+            self._poll_refresh = now + _POLL_REFRESH
+            polled = range(len(self._command_subs))
+        for axle in polled:  # axle len(self._axles): the all-axle `commands`
+            sub = self._command_subs[axle]
             batch = []
             with self._intake.lock:
                 with sub.handle:
@@ -540,7 +555,10 @@ class SimNode(Node):
                     self._cond.wait(_RESEND_CLOCK)
                     resend = not self._paused and not self._ready(waiting_start)
             if blocked and lockstep:  # wait for a command in DDS, a pause, a resume or a stop
-                resend = not self._waiter.wait(_RESEND_CLOCK) and not self._paused
+                ready = self._waiter.wait(_RESEND_CLOCK)
+                if ready:  # perhaps from a publisher drain_commands has not seen yet
+                    self._poll_refresh = 0.0
+                resend = not ready and not self._paused
             if blocked:
                 # The schedule starts at the first tick; a pause or a new real_time_factor re-anchors it
                 # (_on_pause, _on_set_parameters).  A lock-step tick that waited for its command keeps its
