@@ -357,15 +357,7 @@ class SimNode(Node):
             return
         target = self._axles[axle]
         counts = target.counts
-        values = []
-        for data, info in batch:
-            counts.arrived(info)
-            try:
-                values.append(cdr.decode_float64(data))
-            except RailgripError as err:
-                counts.undecodable += 1
-                self.get_logger().warning(f"{target.topic}: undecodable message ignored ({err})",
-                                          throttle_duration_sec=1.0)
+        values = self._decoded(batch, counts, cdr.decode_float64, target.topic)
         if not values:
             return
         limit = self.settings["max_torque"]
@@ -396,6 +388,19 @@ class SimNode(Node):
             self.get_logger().warning(f"{target.topic} {clamped_one[0]!r} N·m clamped to {clamped_one[1]!r} "
                                       "(max_torque)", throttle_duration_sec=1.0)
 
+    def _decoded(self, batch, counts: CommandCounts, decode, topic: str) -> list:
+        """The values of a batch of (raw CDR, message info), each counted as arrived (its sequence number); one
+        that does not decode is counted and logged (throttled) instead."""
+        values = []
+        for data, info in batch:
+            counts.arrived(info)
+            try:
+                values.append(decode(data))
+            except RailgripError as err:
+                counts.undecodable += 1
+                self.get_logger().warning(f"{topic}: undecodable message ignored ({err})", throttle_duration_sec=1.0)
+        return values
+
     def _hold_or_queue(self, target: AxleCommand, clamped: float, t_ns: int) -> None:
         """A valid command of one axle (clamped already), under the lock: queued (lock-step, one per period) or
         held from the next physics step (the held one, if no tick used it yet, counted as superseded)."""
@@ -412,15 +417,7 @@ class SimNode(Node):
         (`array_refusal`: counted, logged, in lock-step a None on every axle's queue) or its values handled as
         one command per axle (`_hold_or_queue`).  The arrays' own sequence numbers give their DDS losses."""
         counts = self._array_counts
-        arrays = []
-        for data, info in batch:
-            counts.arrived(info)
-            try:
-                arrays.append(cdr.decode_float64_array(data))
-            except RailgripError as err:
-                counts.undecodable += 1
-                self.get_logger().warning(f"{COMMANDS_TOPIC}: undecodable message ignored ({err})",
-                                          throttle_duration_sec=1.0)
+        arrays = self._decoded(batch, counts, cdr.decode_float64_array, COMMANDS_TOPIC)
         if not arrays:
             return
         limit = self.settings["max_torque"]

@@ -30,8 +30,20 @@ SENT = [[1000.0, 2000.0], [1500.0, 2500.0], [1.0, 2.0, 3.0], [NAN, 5.0], [3000.0
 APPLIED = [(1000.0, 2000.0), (1500.0, 2500.0), (1500.0, 2500.0), (1500.0, 2500.0), (3000.0, 4000.0)]
 
 
+# two axles with their own ramps, the drive's lag on: `railgrip run --arrays` without a controller
+OPEN_LOOP = {"parameters": str(PARAMS), "duration": 0.25, "publish_rate": 1000.0, **VEHICLE,
+             "drive": {"time_constant": 0.02},
+             "torque_per_axle": [[[0.0, 2000.0], [0.25, 8000.0]], [[0.0, 4000.0], [0.25, 1000.0]]]}
+
+
 def _bits(values) -> bytes:
     return struct.pack(f"<{len(values)}d", *values)
+
+
+def _scenario(tmp_path, doc: dict):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
 
 
 @pytest.fixture
@@ -109,24 +121,17 @@ def test_per_axle_topics_off_without_arrays_is_a_named_startup_error(railgrip, t
 
 
 def test_run_arrays_open_loop_sends_one_array_per_period_and_resimulates_bit_for_bit(railgrip, tmp_path):
-    path = tmp_path / "two.yaml"
-    path.write_text(yaml.safe_dump({
-        "parameters": str(PARAMS), "duration": 0.3, "publish_rate": 1000.0, **VEHICLE,
-        "drive": {"time_constant": 0.01},
-        "torque_per_axle": [[[0.0, 0.0], [0.3, 9000.0]], [[0.0, 3000.0], [0.3, 3000.0]]]}))
-    bag = tmp_path / "two.mcap"
+    path, bag = _scenario(tmp_path, OPEN_LOOP), tmp_path / "open_loop.mcap"
     r = railgrip("run", path, "--out", bag, "--fast", "--arrays", timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "railgrip drive: 301 commands sent" in r.stderr, r.stderr  # one array per period, not one per axle
+    assert "railgrip drive: 251 commands sent" in r.stderr, r.stderr  # one array per period, not one per axle
     run = load_run(bag)
-    assert run.n_axles == 2 and len(run) == 300
+    assert run.n_axles == 2 and len(run) == 250
     assert not any(t.startswith("/axle_") and not t.endswith("torque_cmd") for t in run.topics), sorted(run.topics)
-    assert len(run.topics["/commands"].t) == 301 and not len(run.topics["/axle_1/torque_cmd"].t)
-    scenario = load_scenario(path)
-    t0 = np.round(np.arange(300) * 1e-3 * 1e9).astype(np.int64) * 1e-9
-    for k, table in enumerate(scenario.torque_per_axle, start=1):
-        expected = (table.integral(t0 + 1e-3) - table.integral(t0)) / 1e-3  # the driver's period means
-        np.testing.assert_array_equal(run.axle(k).torque_cmd.values[:300], expected)
+    assert len(run.topics["/commands"].t) == 251 and not len(run.topics["/axle_1/torque_cmd"].t)
+    driver_tables = [table.period_means(1e-3, 251) for table in load_scenario(path).torque_per_axle]
+    for k, table in enumerate(driver_tables, start=1):  # what the driver computed, carried bit for bit
+        assert _bits(run.axle(k).torque_cmd.values) == _bits(table), f"axle {k}"
     assert assert_matches_resimulation(run, input="commands") == "commands"
     shown = railgrip("inspect", bag, timeout=120)
     assert shown.returncode == 0 and "axle 2" in shown.stdout, shown.stdout + shown.stderr
@@ -143,14 +148,12 @@ def _release_domains():
 
 
 @pytest.mark.slow
-def test_run_arrays_around_a_controller_equals_simulate_bit_for_bit(ros_env, tmp_path):
+def test_run_arrays_around_a_controller_equals_simulate_bit_for_bit(ros_env, railgrip, tmp_path):
     """The anti-slip node on the arrays (one wheel-speed array in, one `commands` array out per period): the
     live lock-step run equals the in-process closed loop of `railgrip simulate`, as on the per-axle topics
     (tests/test_closed_loop_live.py, the same scenario)."""
     from test_closed_loop_live import SCENARIO
-    path = tmp_path / "closed_loop.yaml"
-    path.write_text(yaml.safe_dump({**SCENARIO, "controller": {"type": "slip_speed", "rate": 100.0}}))
-    bag = tmp_path / "live.mcap"
+    path, bag = _scenario(tmp_path, {**SCENARIO, "controller": {"type": "slip_speed", "rate": 100.0}}), tmp_path / "live.mcap"
     domain, lock = _lock_domain()  # a domain of its own: see test_closed_loop_live
     _HELD.append(lock)
     done = subprocess.run(railgrip_cmd("run", path, "--out", bag, "--fast", "--arrays"),
@@ -161,16 +164,14 @@ def test_run_arrays_around_a_controller_equals_simulate_bit_for_bit(ros_env, tmp
     assert run.n_axles == 2 and len(run) == load_scenario(path).n_samples()
     assert "/commands" in run.topics and "/axle_1/wheel_speed" not in run.topics
     assert assert_matches_resimulation(run) == "commands"
-    batch_bag = tmp_path / "batch.mcap"
-    done = subprocess.run(railgrip_cmd("simulate", path, "--out", batch_bag), capture_output=True, text=True,
-                          timeout=120, cwd=REPO)
-    assert done.returncode == 0, done.stderr
-    batch = load_run(batch_bag)
+    simulated = railgrip("simulate", path, "--out", tmp_path / "batch.mcap")
+    assert simulated.returncode == 0, simulated.stderr
+    batch = load_run(tmp_path / "batch.mcap")
     assert len(batch) == len(run)
     for k in (1, 2):
         commands = run.axle(k).torque_cmd.values
         assert len(run) <= len(commands) <= len(run) + 1 and not math.isnan(float(np.sum(commands)))
-        for signal_name in ("applied_torque", "wheel_speed", "tangential_force", "slip_velocity",
-                            "measured_wheel_speed"):
-            np.testing.assert_array_equal(getattr(run.axle(k), signal_name), getattr(batch.axle(k), signal_name),
-                                          err_msg=f"axle {k} {signal_name}: live lock-step != batch closed loop")
+    fields = ("applied_torque", "wheel_speed", "tangential_force", "slip_velocity", "measured_wheel_speed")
+    differ = [f"axle {k} {f}" for k in (1, 2) for f in fields
+              if _bits(getattr(run.axle(k), f)) != _bits(getattr(batch.axle(k), f))]
+    assert not differ, f"live lock-step on the arrays != batch closed loop: {differ}"
