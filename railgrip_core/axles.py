@@ -3,8 +3,10 @@
 Every output of a publish period carries the period's end sim time (`railgrip_core.recording`), so the rows of
 a run are the log times its state topics share.  `aligned_periods` finds them (and says what it dropped);
 `run_columns` reads a run of either layout (the single-axle `STATE_TOPICS`, or the vehicle layout of
-`railgrip_core.topics.vehicle_topics`) into one `Axle` per wheelset plus the vehicle-level arrays.  No ROS
-needed.
+`railgrip_core.topics.vehicle_topics`) into one `Axle` per wheelset plus the vehicle-level arrays.  A vehicle
+recorded without its per-axle topics (the sim's `per_axle_topics` false) is read from the columns of its all-axle
+arrays (`axles/...`, `sensors/axles/wheel_speed`; `vehicles_of` finds its N from their length), and each axle's
+`torque_cmd` merges its own commands with its item of the `commands` arrays.  No ROS needed.
 """
 
 from __future__ import annotations
@@ -172,8 +174,9 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
     both layouts (`railgrip_core.recording`).
 
     `layout` "vehicle": required per axle wheel_speed, tangential_force, slip_velocity, slip_state,
-    applied_torque; at the top vehicle_speed, vehicle_position.  adhesion_force, the sensors and joint_states
-    are used when present (and then must hold the same periods).  `layout` "legacy" (the single-axle layout,
+    applied_torque (each from its own topic, else from its column of the all-axle array `axles/<name>`); at the
+    top vehicle_speed, vehicle_position.  adhesion_force, the sensors and joint_states are used when present (and
+    then must hold the same periods).  `layout` "legacy" (the single-axle layout,
     N = 1): the six `STATE_TOPICS` alone; `vehicle_position` is then None.  Errors name the file and the
     missing topics."""
     if layout not in ("vehicle", "legacy"):

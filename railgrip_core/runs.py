@@ -2,8 +2,9 @@
 
 `load_run(path)` reads a bag (no ROS needed) into a `Run`.  The single axle is the vehicle with N = 1: a bag
 of the single-axle layout (`railgrip_core.topics.STATE_TOPICS`, no `axle_<k>/` prefix, no vehicle position)
-and one of the vehicle layout (`railgrip_core.topics.vehicle_topics`) both give one `Axle` per wheelset
-(`run.axle(k)`, k = 1 = leading), plus the vehicle-level arrays and the `railgrip` provenance.
+and one of the vehicle layout (`railgrip_core.topics.vehicle_topics`; its per-axle topics, or where the sim
+recorded only its all-axle arrays, the columns of those) both give one `Axle` per wheelset (`run.axle(k)`,
+k = 1 = leading), plus the vehicle-level arrays and the `railgrip` provenance.
 
 Times are sim time [s]: a bag's log time is the sim time at the end of each publish period
 (`railgrip_core.recording`).  The assertions on a run and its re-simulation are `railgrip_core.testing`.

@@ -149,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         params_file.write_text(yaml.safe_dump(params_document(
             scenario, out, fast=args.fast, scenario_file=os.path.abspath(args.scenario),
             realtime_priority=args.rt_priority, overwrite=args.overwrite, arrays=args.arrays), sort_keys=False))
-        mode = "lock-step, as fast as possible" if args.fast else "real time"
+        mode = ("lock-step, as fast as possible" if args.fast else "real time") + \
+            (", all-axle arrays" if args.arrays else "")
         print(f"railgrip run: {scenario.duration:g} s of {args.scenario} ({mode}) -> {out}", flush=True)
         start = time.monotonic()
         sim = subprocess.Popen(_railgrip("sim", "--ros-args", "--params-file", str(params_file), *log[1:]))
