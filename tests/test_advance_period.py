@@ -1,0 +1,96 @@
+"""`Plant.advance` one publish period at a time, as the live loop calls it, gives the bits of one long call and
+the bits recorded from the plant before its per-call fast path (the digests below), on the EMU's wet patch
+(track edges, slips, the drive's lag and power limit), the leaf film with tooth wheels and a noisy speed
+reference (the control scenarios' sensors), and a single-axle vehicle."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from railgrip_core.scenario import make_plant, scenario_from_doc
+from railgrip_core.vehicle_samples import VehicleSamples
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+
+# sha256 of the samples and counters of each case in one-period calls, recorded from the plant before its
+# per-call fast path (commit 62df5d0) with `_digest` below
+RECORDED = {
+    "wet_patch": "9ee938f7778538d469bda8150699e1ea1cec38b3e4f868a6635af1e549d0f5d1",
+    "leaves_sensors": "f82c271078358ee502728a2d6d75b3c0c2da8b740f88ed3b13203387ec5e1fe9",
+    "one_axle": "a99b577d690332a1b4c8d27a52e146e9a3de0c95d32de817d77324920f805e2d",
+}
+
+
+def _scenario(case: str):
+    """(scenario, seconds) of a case, at a 1 kHz publish rate as in the live loop."""
+    if case == "wet_patch":
+        path, seconds, edit = SCENARIOS / "emu_full_wet_patch.yaml", 16.0, {}
+    elif case == "leaves_sensors":
+        path, seconds, edit = SCENARIOS / "control" / "emu_wet_observer.yaml", 8.0, {}
+    else:
+        path, seconds = SCENARIOS / "emu_full_wet_patch.yaml", 10.0
+        edit = {"vehicle": {"mass": 43000.0, "axles": [{"position": 0.0}]}}
+    doc = yaml.safe_load(path.read_text())
+    doc.pop("controller", None)  # open loop: the profile's demand straight into the plant
+    doc.update(edit, publish_rate=1000.0, duration=seconds)
+    if case == "leaves_sensors":
+        doc["track"] = [{"from": 20.0, "to": 200.0, "preset": "leaves"}]
+    return scenario_from_doc(doc, path.parent, f"{path.name} ({case})"), seconds
+
+
+def _run(case: str, block_periods: int):
+    """Samples and final counters of a case, advanced `block_periods` periods per call."""
+    scenario, seconds = _scenario(case)
+    plant = make_plant(scenario)
+    per = scenario.steps_per_sample
+    n_periods = int(round(seconds * scenario.publish_rate))
+    demands = scenario.demands(n_periods * per, plant.dt)
+    parts = []
+    for start in range(0, n_periods, block_periods):
+        stop = min(n_periods, start + block_periods)
+        parts.append(plant.advance(demands[start * per:stop * per], per))
+    return VehicleSamples.concat(parts), plant
+
+
+def _counters(plant) -> dict:
+    return {"state": plant.state, "position": plant.position, "angles": list(plant.angles),
+            "step_count": plant.step_count, "onsets": list(plant.onsets),
+            "onset_times": [list(t) for t in plant.onset_times], "slip_distance": list(plant.slip_distance),
+            "wheel_impulse": list(plant.wheel_impulse), "vehicle_impulse": plant.vehicle_impulse}
+
+
+def _digest(samples: VehicleSamples, plant) -> str:
+    h = hashlib.sha256()
+    for name in VehicleSamples.__dataclass_fields__:
+        value = np.ascontiguousarray(getattr(samples, name))
+        h.update(name.encode() + str(value.dtype).encode() + str(value.shape).encode() + value.tobytes())
+    h.update(repr(sorted(_counters(plant).items())).encode())
+    h.update(repr(list(plant.drive_impulse)).encode())  # summed per call: only the same call pattern has its bits
+    return h.hexdigest()
+
+
+def _same_samples(a: VehicleSamples, b: VehicleSamples) -> None:
+    for name in VehicleSamples.__dataclass_fields__:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert x.tobytes() == y.tobytes(), f"{name} differs"
+
+
+@pytest.mark.parametrize("case", sorted(RECORDED))
+def test_one_period_calls_give_the_recorded_bits_and_those_of_one_long_call(case):
+    one, plant_one = _run(case, 1)
+    long, plant_long = _run(case, 1000)  # one second per call, as `simulate` does
+    _same_samples(one, long)
+    assert _counters(plant_one) == _counters(plant_long)
+    assert _digest(one, plant_one) == RECORDED[case]
+    # the cases take the paths they are here for
+    assert one.slipped.any() and sum(plant_one.onsets) > 0
+    if case == "wet_patch":
+        assert (one.adhesion_force[-1] < one.adhesion_force[0]).any()  # an axle is on the patch
+    if case == "leaves_sensors":
+        assert not np.array_equal(one.measured_wheel_speed, one.wheel_speed)
