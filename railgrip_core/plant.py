@@ -31,7 +31,28 @@ from .vehicle import (MIN_LOAD_SHARE, SIMULTANEOUS, Vehicle, VehicleState, Vehic
                       rest_state)
 from .vehicle_samples import VehicleSamples
 from .timebase import rate_to_period_ns
+from . import stick_loop  # the layout of the compiled loop's packed arguments (numba itself loads on first use)
 
+
+
+def _shared_with_the_loop(name: str, doc: str) -> property:
+    """A Plant attribute whose newest value may be in the compiled loop's work vector (`Plant._pull`): reading
+    it copies the vector out first; assigning it marks the vector behind (`Plant._loop_dirty`).  The plant's
+    own Python steps change the lists in place and mark the vector behind themselves."""
+    private = "_" + name
+
+    def get(self):
+        if self._stale:
+            self._pull()
+        return self.__dict__[private]
+
+    def put(self, value):
+        if self._stale:
+            self._pull()
+        self.__dict__[private] = value
+        self._loop_dirty = True
+
+    return property(get, put, doc=doc)
 
 
 class Plant:
@@ -75,8 +96,19 @@ class Plant:
     #: the tests hold the fast paths against it
     reference_only = False
 
+    state = _shared_with_the_loop("state", "the vehicle's state (VehicleState)")
+    position = _shared_with_the_loop("position", "x, track position of the leading axle [m]")
+    angles = _shared_with_the_loop("angles", "wheel angles [rad]")
+    wheel_impulse = _shared_with_the_loop("wheel_impulse", "impulse on each wheelset from resistance [N·m·s]")
+    vehicle_impulse = _shared_with_the_loop("vehicle_impulse", "impulse on the body from resistance [N·s]")
+    slip_distance = _shared_with_the_loop("slip_distance", "slip distance per axle since `reset` [m]")
+    onsets = _shared_with_the_loop("onsets", "slip onsets per axle since `reset`")
+    drive_impulse = _shared_with_the_loop("drive_impulse", "integral of the applied torque, brakes as 0 [N·m·s]")
+
     def __init__(self, vehicle: Vehicle, physics_rate: float = 10000.0, state: VehicleState | None = None, *,
                  drive=None, track=None, sensors=None, position: float = 0.0, contact=None):
+        self._stale = False  # the compiled loop's work vector holds a newer state than the attributes (`_pull`)
+        self._work = None
         self.contact = contact_law(contact)  #: the contact law (contact.ContactLaw) of every axle
         vehicle = self.contact.prepare(vehicle)  # a law with its own constants fills the fields it derives
         for axle in vehicle.axles:
@@ -98,7 +130,10 @@ class Plant:
 
     def _set_axle_constants(self) -> None:
         self._stick_consts = self.contact.stick_constants(self.vehicle, self.dt)
-        self._constant_arrays = None  # the compiled loop's read-only arrays of them (`_loop_buffers`)
+        if self._stale:
+            self._pull()  # the state in the old work vector first
+        self._work = None  # the compiled loop's arrays, built from them (`_loop_work`)
+        self._loop_dirty = True
 
     def set_axle_params(self, changes: dict[str, float]) -> None:
         """A run-time change of model parameters (a grip change: adhesion_force, sliding_force, ...) on every
@@ -121,13 +156,13 @@ class Plant:
     # --- state ------------------------------------------------------------------------------------------------
     def reset(self, state: VehicleState | None = None) -> None:
         self.state = state or self._initial
-        self.position = self._initial_position  #: x, track position of the leading axle [m]
-        self.angles = [0.0] * self.n_axles  #: wheel angles [rad]
+        self.position = self._initial_position
+        self.angles = [0.0] * self.n_axles
         self.step_count = 0
         self.onsets = [0] * self.n_axles
         self.onset_times: list[list[float]] = [[] for _ in range(self.n_axles)]
         self.slip_distance = [0.0] * self.n_axles
-        self.drive_impulse = [0.0] * self.n_axles  #: integral of the applied torque, brakes as 0 [N·m·s]
+        self.drive_impulse = [0.0] * self.n_axles
         self.wheel_impulse = [0.0] * self.n_axles
         self.vehicle_impulse = 0.0
         self._drive = None
@@ -143,11 +178,22 @@ class Plant:
         self._min_edge = min(self._edges)
         self._flags = [0] * self.n_axles
         self._slip_kernel = None  # the compiled vehicle_step of stick_loop while `advance` uses the compiled loop
+        self._kernel_key = self._kernel_pair = None  # `_kernels`
+        self._loop_dirty = True  # the compiled loop's work vector is behind the Python state
         self._slip_buffers = None
         self._sensors = None
         if self.sensor_spec is not None and not self.sensor_spec.off:
             from .sensors import Sensors
             self._sensors = Sensors(self.sensor_spec, self.n_axles)
+
+    def __getstate__(self) -> dict:
+        # a copy (SimNode._warm_up) or a pickle carries the Python state; the compiled loop's arrays and kernels
+        # are rebuilt from it where it runs
+        if self._stale:
+            self._pull()
+        state = dict(self.__dict__)
+        state.update(_work=None, _loop_dirty=True, _kernel_key=None, _kernel_pair=None, _slip_kernel=None)
+        return state
 
     @property
     def time_ns(self) -> int:
@@ -316,76 +362,120 @@ class Plant:
             return None
         return self.contact.compiled()
 
-    def _loop_buffers(self, applied, step_angle, steps_per_sample: int, flags):
-        """The arrays the compiled loop works on for one `advance` (see stick_loop: the state vector layout);
-        `flags` the samples' slip flags (n_samples, N) it writes."""
+    def _kernels(self):
+        """`_compiled_loop()`, asked once per setting of `use_compiled` and `reference_only` (the law's answer
+        does not change within a process; asking costs a few µs per call)."""
+        key = (self.use_compiled, self.reference_only)
+        if self._kernel_key != key:
+            self._kernel_key, self._kernel_pair = key, self._compiled_loop()
+        return self._kernel_pair
+
+    def _loop_work(self, kernels):
+        """The compiled loop's persistent arrays (see stick_loop: the state vector and `work_layout`), built
+        once per set of constants and kept between calls: a live loop advances one period per call, and what
+        a call builds costs more than its ten steps.  The state lives in the work vector `f` between calls as
+        well as in the Python attributes; `_run_loop` copies it in only when Python changed it (`_loop_dirty`,
+        or an attribute that is no longer the object or value it copied out last) and out after each run."""
+        w = self._work
+        if w is not None and w["kernels"] is kernels:
+            if w["drive_obj"] is not self._drive:  # reset made a new Drive
+                w["drive"][:] = self._drive.step_constants(self.dt) if self._drive is not None else 0.0
+                w["drive_obj"] = self._drive
+            return w
+        if self._stale:
+            self._pull()
         n = self.n_axles
         axles, body = self._stick_consts
+        layout = stick_loop.work_layout(n)
+        f = np.zeros(layout["size"][1])
+        views = {name: f[a:a + length] for name, (a, length) in layout.items() if name != "size"}
         drive = self._drive
-        if drive is not None:
-            drive_consts = np.array(drive.step_constants(self.dt))
-            drive_torque = np.array(drive.torque, dtype=float)
-        else:
-            drive_consts, drive_torque = np.zeros(6), np.zeros(n)
-        self._loop_dirty = True
-        if self._constant_arrays is None:  # built once per set of constants: a closed loop advances per period
-            self._constant_arrays = (
-                np.array(self.vehicle.axle_constants, dtype=float).T.copy(), np.array(axles, dtype=float),
-                np.array(body, dtype=float),
-                np.array(self._load_transfer if self._load_transfer is not None else [0.0] * n))
-        axc, axle_array, body_array, transfer = self._constant_arrays
-        return {"axc": axc, "t01s": None,
-                "acc": np.zeros((3, n)), "totals": np.zeros((2, n)), "onset_buf": np.empty((64 * n, 2)),
-                "period": steps_per_sample * self.dt, "flags": flags, "axles": axle_array, "body": body_array,
-                "sv": np.empty(3 + 4 * n), "applied": applied, "drive": drive_consts, "drive_torque": drive_torque,
-                "transfer": transfer,
-                "step_angle": step_angle if step_angle is not None else np.empty((1, n)),
-                "record": step_angle is not None, "steps_per_sample": steps_per_sample, "t0s": None}
+        w = self._work = {
+            "kernels": kernels, "packed": stick_loop.packed(kernels[0]), "layout": layout, "f": f, "views": views,
+            "acc": views["acc"].reshape((3, n)), "totals": views["totals"].reshape((2, n)),
+            "ints": np.zeros(stick_loop.I_SIZE, dtype=np.int64), "scal": np.zeros(stick_loop.S_SIZE),
+            "axc": np.array(self.vehicle.axle_constants, dtype=float).T.copy(), "axles": np.array(axles, dtype=float),
+            "body": np.array(body, dtype=float),
+            "transfer": np.array(self._load_transfer if self._load_transfer is not None else [0.0] * n),
+            "drive": np.array(drive.step_constants(self.dt) if drive is not None else np.zeros(6)),
+            "drive_obj": drive, "no_angles": np.empty((1, n)), "onset_buf": np.empty((64 * n, 2)),
+            "grips": None}
+        return w
 
-    def _run_loop(self, loop, work, out, out_v, out_x, demands, k0: int, k1: int, sample: bool, countdown: int,
-                  k_out: int, slip: list[float], events: list[int]) -> tuple[int, int, int]:
+    def _push(self, w) -> None:
+        """Copy the plant's Python state into the work vector (the attributes are current: not `_stale`)."""
+        d = self.__dict__
+        v, ws, Ts = d["_state"]
+        drive = self._drive
+        grips = w["grips"] = self._grips
+        w["f"][:] = [v, d["_position"], d["_vehicle_impulse"], *ws, *Ts, *d["_angles"], *d["_wheel_impulse"],
+                     *(drive.torque if drive is not None else [0.0] * self.n_axles), *([0.0] * 3 * self.n_axles),
+                     *d["_slip_distance"], *d["_onsets"], *(g[0] for g in grips), *(g[1] for g in grips),
+                     *d["_drive_impulse"]]
+        self._loop_dirty = False
+
+    def _pull(self) -> None:
+        """Copy the work vector into the plant's Python state (after compiled runs; see `_shared_with_the_loop`)."""
+        self._stale = False
+        n = self.n_axles
+        vals = self._work["f"].tolist()
+        d = self.__dict__
+        d["_state"] = VehicleState(vals[0], tuple(vals[3:3 + n]), tuple(vals[3 + n:3 + 2 * n]))
+        d["_position"], d["_vehicle_impulse"] = vals[1], vals[2]
+        d["_angles"] = vals[3 + 2 * n:3 + 3 * n]
+        d["_wheel_impulse"] = vals[3 + 3 * n:3 + 4 * n]
+        o = 3 + 4 * n
+        if self._drive is not None:
+            self._drive.torque = vals[o:o + n]
+        d["_slip_distance"][:] = vals[o + 4 * n:o + 5 * n]  # in place, as the Python path keeps them
+        d["_onsets"][:] = [int(e) for e in vals[o + 5 * n:o + 6 * n]]
+        d["_drive_impulse"] = vals[o + 8 * n:o + 9 * n]
+
+    def _period_so_far(self, w) -> tuple[list[float], list[int], list[int]]:
+        """The period's (slip distance, onsets, flags) so far, from the work vector."""
+        acc = w["acc"].tolist()
+        return acc[0], [int(e) for e in acc[1]], [int(e) for e in acc[2]]
+
+    def _run_loop(self, w, call, k0: int, k1: int, sample: bool, countdown: int, k_out: int, slip: list[float],
+                  events: list[int]) -> tuple[int, int, int, bool]:
         """Steps k0.. < k1 through the compiled loop, the plant's state, the period's slip and events so far
         (`slip`, `events`, flags) and the run's counters synchronised around it; returns (the first step not
-        taken (its drive already stepped, its torque in work["applied"]), countdown, k_out)."""
-        sv = work["sv"]
-        n = self.n_axles
-        if self._loop_dirty:  # Python changed the state (and maybe the grips) since the last call
-            v, ws, Ts = self.state
-            sv[:] = [v, self.position, self.vehicle_impulse, *ws, *Ts, *self.angles, *self.wheel_impulse]
-            if self._drive is not None:
-                work["drive_torque"][:] = self._drive.torque
-            work["t0s"] = np.array([g[0] for g in self._grips])
-            work["t01s"] = np.array([g[1] for g in self._grips])
-            self._loop_dirty = False
-        acc, totals = work["acc"], work["totals"]
-        acc[0], acc[1], acc[2] = slip, events, self._flags
-        totals[0], totals[1] = self.slip_distance, self.onsets
-        k, countdown, k_out, n_onsets = loop(
-            work["axles"], work["body"], sv, demands, work["applied"], work["drive"], work["drive_torque"],
-            work["t0s"], work["transfer"], self._load_transfer is not None, MIN_LOAD_SHARE, self._min_edge,
-            work["step_angle"], work["record"], out["wheel_speed"], out["tangential_force"], out["wheel_angle"],
-            out["applied_torque"], out["adhesion_force"], out["slip_velocity"], out_v, out_x, sample,
-            work["steps_per_sample"], countdown, k_out, k0, k1,
-            True, work["axc"], work["t01s"], SIMULTANEOUS, work["period"], self.step_count - k0, acc, totals,
-            work["flags"], work["onset_buf"], 0)
-        slip[:] = acc[0].tolist()
-        events[:] = [int(e) for e in acc[1].tolist()]
-        self._flags = [int(f) for f in acc[2].tolist()]
-        self.slip_distance[:] = totals[0].tolist()
-        self.onsets[:] = [int(e) for e in totals[1].tolist()]
-        for axle, t in work["onset_buf"][:n_onsets].tolist():
+        taken (its drive already stepped, its torque in call["applied"]), countdown, k_out, whether the loop
+        added the call's drive impulse).  `call`: this `advance`'s arrays (`advance`)."""
+        fresh = call["fresh"]
+        if self._loop_dirty or w["grips"] is not self._grips:
+            self._push(w)  # Python changed the state (or the grips) since the last copy out
+        if not fresh:  # the period so far was (partly) stepped in Python
+            w["acc"][0], w["acc"][1], w["acc"][2] = slip, events, self._flags
+        ints, scal = w["ints"], w["scal"]
+        # the slots stick_loop.I_* and S_*, in their order
+        ints[:] = (call["transfer"], call["record"], sample, call["per"], countdown, k_out, k0, k1,
+                   self.step_count - k0, fresh, call["first"], self.dt_ns)
+        scal[:] = (MIN_LOAD_SHARE, self._min_edge, SIMULTANEOUS, call["period"], self.dt)
+        applied, out, out_vx, flags = call["applied"], call["out"], call["out_vx"], call["flags"]
+        packed = w["packed"]
+        if packed is not None:
+            k, countdown, k_out, n_onsets, impulse = packed(
+                w["axles"], w["body"], w["axc"], w["drive"], w["transfer"], w["f"], ints, scal, call["demands"],
+                applied, call["step_angle"], out, out_vx, flags, w["onset_buf"], call["times"])
+        else:  # another law's loop, with run_sticking's arguments
+            views = w["views"]
+            if fresh:
+                w["acc"][:] = 0.0
+            k, countdown, k_out, n_onsets = w["kernels"][0](
+                w["axles"], w["body"], views["sv"], call["demands"], applied, w["drive"], views["drive_torque"],
+                views["t0s"], w["transfer"], call["transfer"], MIN_LOAD_SHARE, self._min_edge, call["step_angle"],
+                call["record"], out[0], out[2], out[1], out[5], out[3], out[4], out_vx[0], out_vx[1], sample,
+                call["per"], countdown, k_out, k0, k1, True, w["axc"], views["t01s"], SIMULTANEOUS, call["period"],
+                self.step_count - k0, w["acc"], w["totals"], flags, w["onset_buf"], 0)
+            impulse = False
+        call["fresh"] = False
+        self._stale = True
+        if k < len(call["demands"]) or not sample:  # Python goes on in this period
+            slip[:], events[:], self._flags = self._period_so_far(w)
+        for axle, t in w["onset_buf"][:n_onsets].tolist():
             self.onset_times[int(axle)].append(t)
-        if k > k0:
-            vals = sv.tolist()
-            self.state = VehicleState(vals[0], tuple(vals[3:3 + n]), tuple(vals[3 + n:3 + 2 * n]))
-            self.position, self.vehicle_impulse = vals[1], vals[2]
-            self.angles = vals[3 + 2 * n:3 + 3 * n]
-            self.wheel_impulse = vals[3 + 3 * n:]
-            if self._drive is not None:
-                self._drive.torque = work["drive_torque"].tolist()
-        elif self._drive is not None and k < k1:
-            self._drive.torque = work["drive_torque"].tolist()
-        return k, countdown, k_out
+        return k, countdown, k_out, impulse
 
     def advance(self, demands, steps_per_sample: int) -> VehicleSamples:
         """Run len(demands) physics steps (demands: (n_steps, N) axle torque demand per step [N·m]), sampling
@@ -399,12 +489,15 @@ class Plant:
         if steps_per_sample <= 0 or n % steps_per_sample:
             raise ValueError(f"`steps_per_sample` must divide the number of steps ({n}), got {steps_per_sample}")
         ns = n // steps_per_sample
-        out = {name: np.empty((ns, N)) for name in ("wheel_speed", "wheel_angle", "tangential_force",
-                                                     "adhesion_force", "slip_velocity", "applied_torque", "demand")}
+        # the per-axle outputs in one block, each a C-contiguous (ns, N) view: wheel speed, wheel angle,
+        # tangential force, adhesion force, slip velocity, applied torque, demand (stick_loop.run_packed)
+        out = np.empty((7, ns, N))
+        out_vx = np.empty((2, ns))  # v, x
+        out_v, out_x = out_vx[0], out_vx[1]
         slipped = np.zeros((ns, N), dtype=np.uint8)
-        out_v = np.empty(ns)
-        out_x = np.empty(ns)
-        tooth = self._sensors is not None and bool(self._sensors.wheels)
+        times = np.empty(ns, dtype=np.int64)
+        sensors = self._sensors
+        tooth = sensors is not None and bool(sensors.wheels)
         if tooth:
             step_t = ((self.step_count + np.arange(1, n + 1)) * self.dt_ns) * 1e-9  # as the sample times
             step_angle = np.empty((n, N))
@@ -416,13 +509,22 @@ class Plant:
         first = self.step_count
         k_out = 0
         countdown = steps_per_sample
-        kernels = self._compiled_loop()
+        kernels = self._kernels()
         loop = None
+        impulse_done = filled = False
         if kernels is not None:
             loop, self._slip_kernel = kernels
+            w = self._loop_work(kernels)
             applied = demands.copy()  # the compiled loop writes the drive's output over it
-            work = self._loop_buffers(applied, step_angle if tooth else None, steps_per_sample, slipped)
+            call = {"demands": demands, "applied": applied, "out": out, "out_vx": out_vx, "flags": slipped,
+                    "times": times, "step_angle": step_angle if tooth else w["no_angles"], "fresh": True,
+                    "transfer": self._load_transfer is not None, "record": tooth, "per": steps_per_sample,
+                    "first": first, "period": period}
+            filled = w["packed"] is not None  # it writes the sample times and demand rows
         else:
+            if self._stale:
+                self._pull()  # the drive's torque too
+            self._loop_dirty = True  # Python steps the lists in place: copy them in before a compiled run
             demand_rows = demands.tolist()  # the pure-Python path steps row by row
             applied_rows = demand_rows if drive is None else []
         k = 0
@@ -432,9 +534,8 @@ class Plant:
                 # From the start of a period the compiled loop runs on and samples every period it completes;
                 # in a period in which Python took a step it stops at the period's end and Python samples.
                 clean = countdown == steps_per_sample
-                j, countdown, k_out = self._run_loop(loop, work, out, out_v, out_x, demands, k,
-                                                     n if clean else k + countdown, clean, countdown, k_out,
-                                                     slip, events)
+                j, countdown, k_out, impulse_done = self._run_loop(w, call, k, n if clean else k + countdown, clean,
+                                                                   countdown, k_out, slip, events)
                 self.step_count += j - k
                 k = j
                 in_python = k < n and countdown > 0
@@ -461,18 +562,19 @@ class Plant:
             if countdown == 0:
                 row = applied[k - 1] if loop is not None else applied_rows[k - 1]
                 st = self.state
-                out["wheel_speed"][k_out] = st.wheel_speed
-                out["tangential_force"][k_out] = st.tangential_force
-                out["wheel_angle"][k_out] = self.angles
-                out["applied_torque"][k_out] = row
-                out["adhesion_force"][k_out] = [g[0] for g in self.current_grips()]
-                out["slip_velocity"][k_out] = [x / period for x in slip]
+                out[0, k_out] = st.wheel_speed
+                out[2, k_out] = st.tangential_force
+                out[1, k_out] = self.angles
+                out[5, k_out] = row
+                out[3, k_out] = [g[0] for g in self.current_grips()]
+                out[4, k_out] = [x / period for x in slip]
                 slipped[k_out] = self._flags
                 out_v[k_out] = st.vehicle_speed
                 out_x[k_out] = self.position
                 for i in range(N):
                     self.slip_distance[i] += slip[i]
                     self.onsets[i] += events[i]
+                self._loop_dirty = True  # the totals changed in place
                 slip = [0.0] * N
                 events = [0] * N
                 self._flags = [0] * N
@@ -480,18 +582,20 @@ class Plant:
                 k_out += 1
         if loop is None:
             applied = np.asarray(applied_rows, dtype=float).reshape(n, N)
-        # one reduction for all axles: each row of the transposed copy is summed as the column alone would be
-        # (numpy's pairwise sum over a contiguous row), so the same bits as a sum per axle
-        positive = np.ascontiguousarray(np.maximum(applied, 0.0).T).sum(axis=1).tolist()
-        for i in range(N):
-            self.drive_impulse[i] += dt * positive[i]
-        out["demand"][:] = demands[steps_per_sample - 1::steps_per_sample]
-        times = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
-        measured_w, measured_v = out["wheel_speed"], out_v
-        if self._sensors is not None:
-            measured_w, measured_v = self._sensors.measure_block(step_t if tooth else None,
-                                                                 step_angle if tooth else None, times * 1e-9,
-                                                                 out["wheel_speed"], out_v)
-        return VehicleSamples(times, out_v, out_x, out["wheel_speed"], out["wheel_angle"], out["tangential_force"],
-                              out["adhesion_force"], out["slip_velocity"], slipped, out["applied_torque"],
-                              out["demand"], np.asarray(measured_w, dtype=float), np.asarray(measured_v, dtype=float))
+        if not impulse_done:  # (the compiled loop adds it when it takes the call's last step)
+            # one reduction for all axles: each row of the transposed copy is summed as the column alone would be
+            # (numpy's pairwise sum over a contiguous row), so the same bits as a sum per axle
+            positive = np.ascontiguousarray(np.maximum(applied, 0.0).T).sum(axis=1).tolist()
+            for i in range(N):
+                self.drive_impulse[i] += dt * positive[i]
+        if not filled:
+            out[6] = demands[steps_per_sample - 1::steps_per_sample]
+            times[:] = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
+        wheel_speed = out[0]
+        measured_w, measured_v = wheel_speed, out_v
+        if sensors is not None:
+            measured_w, measured_v = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None,
+                                                           times * 1e-9, wheel_speed, out_v)
+            measured_w, measured_v = np.asarray(measured_w, dtype=float), np.asarray(measured_v, dtype=float)
+        return VehicleSamples(times, out_v, out_x, wheel_speed, out[1], out[2], out[3], out[4], slipped, out[5],
+                              out[6], measured_w, measured_v)
