@@ -136,6 +136,7 @@ class Plant:
             self._drive = Drive(self.drive_spec, self.n_axles)
         self._base_grip = [None] * self.n_axles
         self._edges = [math.inf] * self.n_axles
+        self._edge_at = [math.inf] * self.n_axles
         if self.track is not None:
             for i in range(self.n_axles):
                 self._enter(i)
@@ -158,12 +159,18 @@ class Plant:
         return [self.position - a.position for a in self.vehicle.axles]
 
     # --- grip under each axle -----------------------------------------------------------------------------
-    def _enter(self, i: int) -> None:
-        """Look up the track segment under axle i and the next edge ahead of it."""
+    def _enter(self, i: int, crossed: bool = False) -> None:
+        """Look up the track segment under axle i and the next edge ahead of it; `crossed`: x has reached
+        axle i's edge, so the axle is at least on it."""
         x_i = self.position - self.vehicle.axles[i].position
+        if crossed:
+            # x - a_i can round below the edge e that x = e + a_i was computed from (68.1 - 68.0 < 0.1): the
+            # axle would stay in the old segment with the same edge ahead, and the step split forever
+            x_i = max(x_i, self._edge_at[i])
         t0, t01, _ = self.track.grip(x_i, self.vehicle.axles[i].params)
         self._base_grip[i] = (t0, t01)
-        self._edges[i] = self.track.next_boundary(x_i) + self.vehicle.axles[i].position  # as a value of x
+        self._edge_at[i] = self.track.next_boundary(x_i)  # as a track position [m]
+        self._edges[i] = self._edge_at[i] + self.vehicle.axles[i].position  # as a value of x
 
     def _base_grips(self) -> list[tuple[float, float]]:
         """(T0_i, T01_i) of the track segment under every axle, at its static load [N]."""
@@ -295,7 +302,7 @@ class Plant:
             done += frac * (1.0 - done)
             for i in range(self.n_axles):
                 if self._edges[i] <= self.position:
-                    self._enter(i)
+                    self._enter(i, crossed=True)
             self._min_edge = min(self._edges)
             self._regrip(slip, events, done)
             if done >= 1.0 - 1e-12:

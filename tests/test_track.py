@@ -157,3 +157,37 @@ def test_an_axle_that_starts_on_a_segment_has_its_grip_from_the_first_step():
     assert b.slipped.any(), "the scaled contact slips"
     for name in ("vehicle_speed", "wheel_speed", "tangential_force", "slip_velocity", "slipped"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_a_trailing_axle_enters_a_segment_whose_edge_rounds_below_it():
+    """x = 68.1 reaches the edge 0.1 m of the axle 68.0 m behind, but 68.1 - 68.0 rounds to 0.0999...: the axle
+    still enters the patch (its grip from then on) and the step is split once, not forever (a from-rest
+    benchmark case ran without end there).  A 60 s alarm turns a regression into a failure, not a hang."""
+    import signal
+
+    import numpy as np
+
+    from railgrip_core.plant import Plant
+    from railgrip_core.vehicle import Vehicle, VehicleState, Wheelset
+
+    assert 68.1 - 68.0 < 0.1  # the rounding this test is about
+    p = load_params_file("config/emu_bo2222bo.yaml")
+    factor = 0.5
+    v = 1.0
+    plant = Plant(Vehicle(2 * p.mass, (Wheelset(p, 0.0), Wheelset(p, 68.0))), 10000.0,
+                  VehicleState(v, (v / p.wheel_radius,) * 2, (0.0, 0.0)), position=68.09,
+                  track=Track.from_list([{"from": 0.1, "to": 50.0, "factor": factor}], "test"))
+    assert plant.current_grips()[1] == (p.adhesion_force, p.sliding_force)  # before the patch
+
+    def hung(*_):
+        raise AssertionError("Plant.advance did not finish across the edge")
+    old = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(60)
+    try:
+        plant.advance(np.full((1000, 2), 1000.0), 10)  # 0.1 s at ~1 m/s: across x = 68.1
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    assert plant.position > 68.1
+    assert plant.current_grips()[1] == plant.track.grip(1.0, p)[:2]  # on the patch (no load transfer)
+    assert plant.current_grips()[1][0] == factor * p.adhesion_force

@@ -15,15 +15,12 @@ vehicles:
   # one drive axle carrying its share, 43 t (the paper's reduction); the leading axle's load transfer
   emu1: {mass: 43000.0, axles: [0.0], load_transfer: [-0.0659]}
 starts:
-  rest: {speed: 0.0, patch_from: 0.1, ramp: 3.0}        # on the patch within 0.1 m; demand ramped over 3 s
+  rest: {speed: 0.0, patch_from: 0.0, ramp: 3.0}        # the leading axle on the patch; demand ramped over 3 s
   rolling: {speed: 4.0, patch_from: 15.0, ramp: 0.5}    # 4 m/s, the patch 15 m ahead
 conditions:
   # `wet` is the wet patch of the control bags, 0.6 of the paper's adhesion (T0 13.2 kN, T01 7.92 kN).  Polach's
-  # `wet` preset (mu0 0.30: T0 25.3 kN at Q = 84.4 kN) is grippier than this EMU's own rail (22 kN), so no
-  # low-adhesion case here; and from rest with 1.1 x its holding torque (27.3 kN m) open loop and the ideal run
-  # took > 40 s of CPU each without finishing (the other cases ~0.5 s; the same patch at 10 kN m and 27 kN m on
-  # plain rail are fast, 8 s measured; the first 4 s of the case too): reported, cause not found, not used.
-  # The same from rest on factor 0.7 and 0.8 patches (> 20 s CPU, stopped), so the factor series stops at 0.5.
+  # `wet` preset (mu0 0.30: T0 25.3 kN at Q = 84.4 kN) is grippier than this EMU's own rail (22 kN), so it is
+  # no low-adhesion case here.
   wet: {factor: 0.6}
   leaves: {preset: leaves}    # mu0 0.05, A 0.4 (T0 4.2 kN)
   oil: {preset: oil}          # mu0 0.08, A 0.4 (T0 6.7 kN)
