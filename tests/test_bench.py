@@ -135,3 +135,49 @@ def test_bench_control_prints_a_table_per_controller_and_writes_the_rows(tmp_pat
 def test_bench_control_refuses_an_unknown_parameter_before_running(tmp_path, capsys):
     assert bench_main(["observer", "--param", "gain=2", "--in-process", "--cases", "nothing"]) == 2
     assert "gain" in capsys.readouterr().err
+
+
+def test_the_bench_runs_a_controller_as_simulate_does_bit_for_bit(small_rows):
+    """The bench closes the loop itself (to check its budget between periods): the same run as
+    `simulate_vehicle` of the case's scenario, so the same figures exactly."""
+    from railgrip_core.control.bench import measure
+    from railgrip_core.scenario import simulate_vehicle
+
+    case, rows = small_rows
+    scenario = case.scenario({"type": "slip_speed"})
+    samples, plant = simulate_vehicle(scenario)
+    expected = measure(case.name, "slip_speed", [a.params for a in scenario.vehicle.axles], samples,
+                       plant.closed_loop.driver_demand)
+    got = {r.controller: r for r in rows}["slip_speed"]
+    assert math.isfinite(got.utilisation)
+    assert got.as_dict() == {**expected.as_dict(), "distance_lost": got.distance_lost}
+
+
+@pytest.mark.parametrize("label,controller", [(OPEN_LOOP, OPEN_LOOP), (IDEAL, IDEAL), ("slip_speed", {"type": "slip_speed"})])
+def test_a_run_over_its_budget_is_a_timed_out_row_not_a_hang(label, controller):
+    """A budget of 1 microsecond of CPU is spent by the first control period (or the first second, open loop):
+    the run stops there with a row saying so, every figure empty."""
+    from railgrip_core.control.bench import BenchTask, timed_out
+
+    case = family_from_doc(_small_doc(), FAMILY.parent).cases[0]
+    row = run_bench_task(BenchTask(case, label, controller, cpu_budget=1e-6))
+    assert timed_out(row) and "budget 1e-06 s CPU" in row.error, row
+    assert ("t = 1.00 s" if label == OPEN_LOOP else "t = 0.01 s") in row.error, row.error
+    assert math.isnan(row.utilisation) and math.isnan(row.distance)
+
+
+def test_the_table_shows_a_timed_out_run_and_leaves_it_out_of_the_spread():
+    from railgrip_core.control.bench import failed_row
+    from railgrip_core.control.bench_cli import table
+
+    rows = [_row("c0", 0.9, 0.3), failed_row("c1", "x", "timed out at t = 2.00 s of the run after ...")]
+    text = "\n".join(table(rows, "x"))
+    assert "| c1 | timed out |" in text and "Timed out (left out of the spread): 1 of 2 cases (c1)" in text
+    assert spread(rows, "utilisation")["median"] == 0.9
+
+
+@pytest.mark.parametrize("flag", ["--cpu-budget", "--wall-budget"])
+def test_bench_control_refuses_a_budget_that_is_not_positive(flag, capsys):
+    with pytest.raises(SystemExit) as err:
+        bench_main(["observer", flag, "0", "--in-process"])
+    assert err.value.code == 2 and flag in capsys.readouterr().err

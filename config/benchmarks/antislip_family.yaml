@@ -1,4 +1,4 @@
-# The anti-slip benchmark family (issue 15): the yardstick every controller runs on with its defaults,
+# The anti-slip benchmark family: the yardstick every controller runs on with its defaults,
 #   railgrip bench-control observer --out /tmp/bench_observer
 # 30 cases around one base (the four-axle EMU rolling onto a 200 m wet patch, 0.6 of the paper's adhesion as
 # in config/scenarios/control/), each group varying a few axes (railgrip_core/sweep/family.py).

@@ -1,5 +1,5 @@
 # The held-out anti-slip family: the same axes as antislip_family.yaml with other seeds, patches, demands,
-# speeds and sensors, never used to choose a default (the check against tuning to the family, issue 15).
+# speeds and sensors, never used to choose a default (the check against tuning to the family).
 #   railgrip bench-control observer --family config/benchmarks/antislip_held_out.yaml --out /tmp/held_out
 parameters: ../emu_bo2222bo.yaml
 duration: 16.0                # [s]

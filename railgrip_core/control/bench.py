@@ -26,6 +26,7 @@ families) has nan utilisation and slip speeds.  The spread of each figure over t
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Mapping, Sequence
 
@@ -64,40 +65,96 @@ class BenchRow:
         return asdict(self)
 
 
+DEFAULT_CPU_BUDGET = 120.0  #: CPU seconds one run may take [s] (a family case takes ~0.5-2 s; 2026-12-19)
+DEFAULT_WALL_BUDGET = 900.0  #: wall-clock seconds one run may take [s] (a controller that waits uses no CPU)
+
+
+class RunTimedOut(RuntimeError):
+    """A bench run went over its budget: the bench marks it "timed out" and goes on with the next."""
+
+
+class RunBudget:
+    """The CPU (this thread's) and wall-clock time one run may take, checked between control periods (or
+    one-second blocks, open loop): `check(t)` raises RunTimedOut naming the sim time t [s] reached."""
+
+    def __init__(self, cpu_seconds: float = DEFAULT_CPU_BUDGET, wall_seconds: float = DEFAULT_WALL_BUDGET):
+        for field, value in (("cpu_budget", cpu_seconds), ("wall_budget", wall_seconds)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ParameterError(field, value, "must be a positive number of seconds")
+        self.cpu_seconds, self.wall_seconds = float(cpu_seconds), float(wall_seconds)
+        self._cpu0, self._wall0 = time.thread_time(), time.perf_counter()
+
+    def check(self, t: float) -> None:
+        cpu, wall = time.thread_time() - self._cpu0, time.perf_counter() - self._wall0
+        if cpu > self.cpu_seconds or wall > self.wall_seconds:
+            raise RunTimedOut(f"timed out at t = {t:.2f} s of the run after {cpu:.1f} s CPU / {wall:.1f} s wall "
+                              f"(budget {self.cpu_seconds:g} s CPU / {self.wall_seconds:g} s wall)")
+
+
 @dataclass(frozen=True)
 class BenchTask:
-    """One run of the bench: a case and what closes its loop (a `controller:` mapping, OPEN_LOOP or IDEAL)."""
+    """One run of the bench: a case and what closes its loop (a `controller:` mapping, OPEN_LOOP or IDEAL),
+    and the run's budget [s] (RunBudget)."""
 
     case: BenchCase
     label: str
     controller: Mapping[str, Any] | str
+    cpu_budget: float = DEFAULT_CPU_BUDGET
+    wall_budget: float = DEFAULT_WALL_BUDGET
+
+
+def failed_row(case: str, label: str, error: str) -> BenchRow:
+    """The row of a run that gave no samples (timed out, or raised on a worker): every figure nan."""
+    nan = math.nan
+    return BenchRow(case, label, nan, nan, nan, nan, nan, nan, nan, nan, 0, nan, error)
+
+
+def timed_out(row: BenchRow) -> bool:
+    return row.error.startswith("timed out")
+
+
+def _closed_loop(scenario, plant, controller, budget: RunBudget):
+    """The in-process closed loop as `simulate_vehicle` runs it (the same call: the same bits), within budget."""
+    controller.reset()
+    return run_closed_loop(plant, controller, profile_demand(scenario.torque, 1.0 / scenario.publish_rate),
+                           scenario.n_samples() / scenario.publish_rate, scenario.publish_rate,
+                           wheel_radius=[a.params.wheel_radius for a in scenario.vehicle.axles],
+                           after_period=budget.check)
 
 
 def run_bench_task(task: BenchTask) -> BenchRow:
-    """Run one case with one controller in-process and measure it (the function a Dask worker runs)."""
+    """Run one case with one controller in-process and measure it (the function a Dask worker runs); a run
+    over its budget gives a row "timed out" instead of hanging the bench."""
+    budget = RunBudget(task.cpu_budget, task.wall_budget)
+    try:
+        return _run_and_measure(task, budget)
+    except RunTimedOut as err:
+        return failed_row(task.case.name, task.label, str(err))
+
+
+def _run_and_measure(task: BenchTask, budget: RunBudget) -> BenchRow:
+    from ..scenario import make_plant
     case = task.case
     if task.controller == OPEN_LOOP:
-        samples, _ = simulate_vehicle(case.scenario())
         scenario = case.scenario()
+        duration = scenario.n_samples() / scenario.publish_rate
+        samples, _ = simulate_vehicle(scenario, progress=lambda done: budget.check(done * duration))
         period = 1.0 / scenario.publish_rate
         driver = profile_demand(scenario.torque, period).at(samples.t - period)
         driver = np.column_stack([driver] * samples.n_axles)
         error = ""
-    elif task.controller == IDEAL:
-        from ..scenario import make_plant
-        from .ideal import IdealController
-        scenario = case.scenario()
-        plant = make_plant(scenario)
-        run = run_closed_loop(plant, IdealController(plant, case.axes["controller_rate"]),
-                              profile_demand(scenario.torque, 1.0 / scenario.publish_rate),
-                              scenario.n_samples() / scenario.publish_rate, scenario.publish_rate,
-                              wheel_radius=[a.params.wheel_radius for a in scenario.vehicle.axles])
-        samples, driver, error = run.samples, run.driver_demand, str(run.error or "")
     else:
-        scenario = case.scenario(task.controller)
-        samples, plant = simulate_vehicle(scenario)
-        run = plant.closed_loop
-        driver, error = run.driver_demand, str(run.error or "")
+        if task.controller == IDEAL:
+            from .ideal import IdealController
+            scenario = case.scenario()
+            plant = make_plant(scenario)
+            controller = IdealController(plant, case.axes["controller_rate"])
+        else:
+            scenario = case.scenario(task.controller)
+            plant = make_plant(scenario)
+            controller = scenario.controller
+        run = _closed_loop(scenario, plant, controller, budget)
+        samples, driver, error = run.samples, run.driver_demand, str(run.error or "")
     return measure(case.name, task.label, [a.params for a in scenario.vehicle.axles], samples, driver, error)
 
 
@@ -132,13 +189,15 @@ def measure(case: str, label: str, axle_params: Sequence[Any], s, driver: np.nda
 
 
 def tasks_for(cases: Sequence[BenchCase], controllers: Mapping[str, Mapping[str, Any]],
-              yardsticks: bool = True) -> list[BenchTask]:
-    """Every (case, controller) run, with the open-loop and ideal runs of each case first when `yardsticks`."""
+              yardsticks: bool = True, cpu_budget: float = DEFAULT_CPU_BUDGET,
+              wall_budget: float = DEFAULT_WALL_BUDGET) -> list[BenchTask]:
+    """Every (case, controller) run, with the open-loop and ideal runs of each case first when `yardsticks`,
+    each with the budget given [s]."""
     out = []
     for case in cases:
-        if yardsticks:
-            out += [BenchTask(case, OPEN_LOOP, OPEN_LOOP), BenchTask(case, IDEAL, IDEAL)]
-        out += [BenchTask(case, label, doc) for label, doc in controllers.items()]
+        runs = [(OPEN_LOOP, OPEN_LOOP), (IDEAL, IDEAL)] if yardsticks else []
+        runs += list(controllers.items())
+        out += [BenchTask(case, label, doc, cpu_budget, wall_budget) for label, doc in runs]
     return out
 
 
@@ -149,20 +208,21 @@ def with_distance_lost(rows: Sequence[BenchRow]) -> list[BenchRow]:
     return [replace(r, distance_lost=ideal.get(r.case, math.nan) - r.distance) for r in rows]
 
 
-def bench_rows(cases: Sequence[BenchCase], controllers: Mapping[str, Mapping[str, Any]], client=None) -> list[BenchRow]:
+def bench_rows(cases: Sequence[BenchCase], controllers: Mapping[str, Mapping[str, Any]], client=None,
+               cpu_budget: float = DEFAULT_CPU_BUDGET, wall_budget: float = DEFAULT_WALL_BUDGET) -> list[BenchRow]:
     """Every case with every controller (label -> `controller:` mapping) and the yardsticks, rows in task order
     with `distance_lost`: on the Dask `client` (through the sweep's runner), or one after the other here without
-    one (the form for a user's pytest: `bench_rows(load_family(path).cases[:3], {"mine": {"type": "pkg:Mine"}})`)."""
-    tasks = tasks_for(cases, controllers)
+    one (the form for a user's pytest: `bench_rows(load_family(path).cases[:3], {"mine": {"type": "pkg:Mine"}})`).
+    A run over its budget [s] (RunBudget) is a row "timed out"."""
+    RunBudget(cpu_budget, wall_budget)  # checked before anything runs
+    tasks = tasks_for(cases, controllers, cpu_budget=cpu_budget, wall_budget=wall_budget)
     if client is None:
         return with_distance_lost([run_bench_task(t) for t in tasks])
     from ..sweep.runner import run_on_cluster
     rows: list[BenchRow] = []
 
     def failed(i: int, err: BaseException) -> BenchRow:
-        nan = math.nan
-        return BenchRow(tasks[i].case.name, tasks[i].label, nan, nan, nan, nan, nan, nan, nan, nan, 0, nan,
-                        f"{type(err).__name__}: {' '.join(str(err).split())}")
+        return failed_row(tasks[i].case.name, tasks[i].label, f"{type(err).__name__}: {' '.join(str(err).split())}")
     run_on_cluster(client, tasks, rows.append, run_bench_task, failed)
     order = {(t.case.name, t.label): i for i, t in enumerate(tasks)}
     return with_distance_lost(sorted(rows, key=lambda r: order[(r.case, r.controller)]))

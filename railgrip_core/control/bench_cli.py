@@ -5,7 +5,9 @@ its defaults (and any --param) on every case of the benchmark family (default co
 antislip_family.yaml), next to open loop and the ideal controller, on Dask (a LocalCluster of --workers
 processes, or --scheduler ADDR; --in-process runs them one after the other here).  Prints one table per
 controller (a row per case) and the spread of every figure over the family (railgrip_core.control.bench);
---out DIR writes DIR/rows.csv (every run), DIR/table.md and DIR/utilisation.png.  Exit 2 on a bad file or parameter.
+--out DIR writes DIR/rows.csv (every run), DIR/table.md and DIR/utilisation.png.  A run that takes more than
+--cpu-budget seconds of CPU or --wall-budget seconds of wall clock is stopped and shown "timed out" (its figures
+empty, its spread left out).  Exit 2 on a bad file or parameter.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from pathlib import Path
 import yaml
 
 from ..errors import RailgripError
-from .bench import FIGURES, IDEAL, OPEN_LOOP, ROW_FIELDS, BenchRow, bench_rows, spread
+from .bench import (DEFAULT_CPU_BUDGET, DEFAULT_WALL_BUDGET, FIGURES, IDEAL, OPEN_LOOP, ROW_FIELDS, BenchRow,
+                    bench_rows, spread, timed_out)
 
 DEFAULT_FAMILY = Path(__file__).resolve().parents[2] / "config" / "benchmarks" / "antislip_family.yaml"
 UNITS = {"utilisation": "%", "mean_utilisation": "%", "peak_slip_speed": "m/s", "rms_slip_speed": "m/s",
@@ -40,9 +43,17 @@ def parse_args(argv):
     parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
     parser.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler, e.g. tcp://HOST:8786")
     parser.add_argument("--in-process", action="store_true", help="no Dask: run the cases one after the other")
+    parser.add_argument("--cpu-budget", type=float, default=DEFAULT_CPU_BUDGET, metavar="S",
+                        help=f"CPU seconds one run may take before it is shown timed out ({DEFAULT_CPU_BUDGET:g})")
+    parser.add_argument("--wall-budget", type=float, default=DEFAULT_WALL_BUDGET, metavar="S",
+                        help=f"wall-clock seconds one run may take ({DEFAULT_WALL_BUDGET:g})")
     args = parser.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    for name in ("cpu_budget", "wall_budget"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            parser.error(f"--{name.replace('_', '-')} must be a positive number of seconds, got {value!r}")
     return args
 
 
@@ -68,11 +79,12 @@ def controller_docs(names, params) -> dict[str, dict]:
 
 
 def run(cases, docs, args) -> list[BenchRow]:
+    budget = {"cpu_budget": args.cpu_budget, "wall_budget": args.wall_budget}
     if args.in_process:
-        return bench_rows(cases, docs)
+        return bench_rows(cases, docs, **budget)
     from ..sweep.cluster import dask_client
     with dask_client(args.workers, args.scheduler) as client:
-        return bench_rows(cases, docs, client)
+        return bench_rows(cases, docs, client, **budget)
 
 
 def _cell(value: float, unit: str) -> str:
@@ -94,8 +106,10 @@ def table(rows: list[BenchRow], label: str) -> list[str]:
     head = ["case", *(f"{f} [{UNITS[f]}]" if UNITS[f] else f for f in FIGURES), "open loop util. [%]", "error"]
     out = [f"### {label}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in mine:
-        cells = [r.case, *(_cell(getattr(r, f), UNITS[f]) for f in FIGURES),
-                 _cell(ol[r.case].utilisation, "%") if r.case in ol else "-", r.error or ""]
+        figures = [_cell(getattr(r, f), UNITS[f]) for f in FIGURES]
+        if timed_out(r):
+            figures[0] = "timed out"
+        cells = [r.case, *figures, _cell(ol[r.case].utilisation, "%") if r.case in ol else "-", r.error or ""]
         out.append("| " + " | ".join(cells) + " |")
     out += ["", f"Spread over {len(mine)} cases:", "", "| figure | median | 10 % tail | worst |", "|---|---|---|---|"]
     for f in FIGURES:
@@ -103,8 +117,11 @@ def table(rows: list[BenchRow], label: str) -> list[str]:
         out.append(f"| {f} [{UNITS[f] or '-'}] | {_cell(s['median'], UNITS[f])} | {_cell(s['tail10'], UNITS[f])} | "
                    f"{_cell(s['worst'], UNITS[f])} |")
     below = [r.case for r in mine if r.case in ol and r.utilisation < ol[r.case].utilisation]
+    late = [r.case for r in mine if timed_out(r)]
     out += ["", f"Below open loop's utilisation: {len(below)} of {len(mine)} cases"
             + (f" ({', '.join(below)})" if below else ""), ""]
+    if late:
+        out += [f"Timed out (left out of the spread): {len(late)} of {len(mine)} cases ({', '.join(late)})", ""]
     return out
 
 

@@ -78,12 +78,14 @@ def control_steps(controller_rate: float, publish_rate: float) -> int:
 
 def run_closed_loop(plant, controller: Controller, demand_fn: DemandFn, duration: float, publish_rate: float, *,
                     wheel_radius: float | Sequence[float] | None = None, initial_command: float = 0.0,
-                    command_timeout: float = 0.5, timeout_ramp_rate: float = 50000.0) -> ClosedLoopRun:
+                    command_timeout: float = 0.5, timeout_ramp_rate: float = 50000.0,
+                    after_period: Callable[[float], None] | None = None) -> ClosedLoopRun:
     """Close `controller` around `plant` for `duration` [s] (a whole number of publish periods).
 
     wheel_radius [m] (one for all axles or one per axle) defaults to the plant's `wheel_radius`.
     command_timeout [s] and timeout_ramp_rate [N·m/s] are the fallback after a controller error (the node's
-    settings and defaults)."""
+    settings and defaults).  `after_period(t)` is called after each control period with its end t [s] (the
+    bench's run budget: what it raises ends the run); it does not change the run."""
     n_axles = int(plant.n_axles)
     radius = _per_axle(wheel_radius if wheel_radius is not None else plant.wheel_radius, n_axles, "wheel_radius")
     dt_ns = int(round(plant.dt * 1e9))
@@ -128,6 +130,8 @@ def run_closed_loop(plant, controller: Controller, demand_fn: DemandFn, duration
             if error is None:
                 held = new
                 fallback.commanded(held, int(s.time_ns[-1]))
+        if after_period is not None:
+            after_period(t)
     driver = np.repeat(np.array([d for d, _ in demands], dtype=float), [n for _, n in demands], axis=0)
     return ClosedLoopRun(VehicleSamples.concat(parts), driver.reshape(-1, n_axles), np.asarray(calls), error)
 
