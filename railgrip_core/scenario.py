@@ -243,6 +243,9 @@ def vehicle_provenance_record(vehicle: Vehicle, raw: Mapping[str, Any]) -> dict:
     for key in ("track", "drive", "sensors", "contact", "torque_per_axle", "controller"):
         if raw.get(key) is not None:
             record[key] = raw[key]
+    if raw.get("controller") is not None:
+        from .control import to_record
+        record["controller"] = to_record(raw["controller"])  # names its set of defaults: re-simulates the same
     contact = contact_record(raw, "<provenance>")  # a law's resolved constants (Polach), over the block as given
     if contact is not None:
         record["contact"] = contact

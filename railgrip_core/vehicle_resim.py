@@ -69,7 +69,7 @@ def _command_demands(run, n_steps: int, per: int, n_axles: int) -> np.ndarray:
 
 def closed_loop(run, plant: Plant, duration: float) -> VehicleSamples:
     """The controlled run again: the recorded controller around the plant, driven by the scenario's `torque`."""
-    from .control import controller_from_mapping, with_physical_constants
+    from .control import as_recorded, controller_from_mapping, with_physical_constants
     from .control.loop import profile_demand, run_closed_loop
     from .errors import ParameterError
 
@@ -78,7 +78,8 @@ def closed_loop(run, plant: Plant, duration: float) -> VehicleSamples:
         raise BagError(run.path, "provenance has a controller but no scenario torque table: use input='commands'")
     axle_params = [a.params for a in plant.vehicle.axles]
     try:
-        controller = controller_from_mapping(with_physical_constants(run_controller(run), axle_params))
+        # the unset parameters follow the defaults the bag was recorded with (control.as_recorded)
+        controller = controller_from_mapping(with_physical_constants(as_recorded(run_controller(run)), axle_params))
     except ParameterError as err:
         raise BagError(run.path, f"recorded controller cannot be rebuilt: {err}") from None
     result = run_closed_loop(plant, controller, profile_demand(TorqueProfile.from_pairs(scenario["torque"]),

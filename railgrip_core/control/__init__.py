@@ -13,7 +13,7 @@ import importlib
 from typing import Any, Mapping, Sequence
 
 from ..errors import ParameterError, ScenarioError
-from .base import Controller, Measurement, Param, PerAxleController
+from .base import CURRENT_DEFAULTS, LEGACY_DEFAULTS, Controller, Measurement, Param, PerAxleController
 from .observer import ObserverPeakSeeking
 from .reduce_on_slip import ReduceOnSlip
 from .slip_speed import SlipSpeed
@@ -57,13 +57,30 @@ def controller_from_mapping(doc: Any, source: str | None = None) -> Controller:
     if not isinstance(doc, Mapping):
         raise ParameterError("controller", doc, "must be a mapping with a `type`", source)
     cls = controller_class(doc.get("type"), source)
-    params = {k: v for k, v in doc.items() if k not in ("type", "rate")}
+    params = {k: v for k, v in doc.items() if k not in ("type", "rate")}  # `defaults` goes with them
     try:
         return cls(doc.get("rate"), **params)
     except ParameterError as err:
         if source is None:
             raise
         raise ParameterError(err.field, err.value, err.reason, source) from None
+
+
+def as_recorded(doc: Any) -> Any:
+    """A `controller:` mapping from a recording (a bag's provenance), resolved as it was recorded: without
+    `defaults` it was recorded before sets of defaults were named, so its unset parameters follow
+    LEGACY_DEFAULTS (the defaults of every bag in bags/control/); with it, that set."""
+    if not isinstance(doc, Mapping) or "defaults" in doc:
+        return doc
+    return {**doc, "defaults": LEGACY_DEFAULTS}
+
+
+def to_record(doc: Any) -> Any:
+    """A `controller:` mapping as a recording keeps it: with the set of defaults it runs with named, so
+    `as_recorded` gives it the same parameters whatever the registered defaults become."""
+    if not isinstance(doc, Mapping) or "defaults" in doc:
+        return doc
+    return {**doc, "defaults": CURRENT_DEFAULTS}
 
 
 # Controller parameters that are physical constants of the axle: the name a controller declares in PARAMETERS
@@ -106,6 +123,6 @@ def controller_from_scenario(doc: Any, source: str, publish_rate: float,
     return controller
 
 
-__all__ = ["CONTROLLERS", "Controller", "Measurement", "Param", "PerAxleController", "controller_class",
+__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "LEGACY_DEFAULTS", "as_recorded", "to_record", "Controller", "Measurement", "Param", "PerAxleController", "controller_class",
            "controller_from_mapping", "controller_from_scenario", "register", "PHYSICAL_CONSTANTS",
            "with_physical_constants"]

@@ -21,6 +21,14 @@ from typing import Any, ClassVar, Mapping
 from ..errors import ParameterError
 
 
+# The named sets of defaults a `controller:` mapping can ask for with `defaults: NAME` (docs/control.md, "Which
+# defaults a bag re-simulates with").  CURRENT_DEFAULTS is the registered defaults (Param.default);
+# LEGACY_DEFAULTS the defaults every bag in bags/control/ was recorded with, which a recorded mapping without
+# `defaults` follows on re-simulation (each class lists them whole in DEFAULT_SETS).
+CURRENT_DEFAULTS = "family"
+LEGACY_DEFAULTS = "exact_sensor"
+
+
 @dataclass(frozen=True)
 class Measurement:
     """What the controller gets at one control instant (all per-axle tuples have one entry per axle, leading
@@ -63,10 +71,13 @@ class Controller:
     name: ClassVar[str] = ""
     PARAMETERS: ClassVar[dict[str, Param]] = {}
     DEFAULT_RATE: ClassVar[float] = 100.0  #: control rate [Hz]
+    #: named parameter sets other than the registered defaults (DEFAULT_SETS): name -> {parameter: value}
+    DEFAULT_SETS: ClassVar[dict[str, dict[str, float]]] = {}
 
-    def __init__(self, rate: float | None = None, **params: Any):
+    def __init__(self, rate: float | None = None, defaults: str = CURRENT_DEFAULTS, **params: Any):
         self.rate = check_rate(self.DEFAULT_RATE if rate is None else rate, self.name)
-        self.params = resolve_params(type(self), params)
+        self.defaults = check_defaults(type(self), defaults)  #: the named set the unset parameters follow
+        self.params = resolve_params(type(self), params, self.defaults)
         for key, value in self.params.items():
             setattr(self, key, value)
         if self.params.get("speed_filter_time", 0.0) > 0.0 and self.params.get("speed_tracking_time", 0.0) > 0.0:
@@ -126,18 +137,31 @@ def check_rate(rate: Any, name: str = "") -> float:
     return float(rate)
 
 
-def resolve_params(cls: type[Controller], given: Mapping[str, Any]) -> dict[str, float]:
+def check_defaults(cls: type[Controller], name: Any) -> str:
+    """A known set name for `cls` (the current one, or one of its DEFAULT_SETS); ParameterError naming
+    `controller.defaults` otherwise."""
+    known = [CURRENT_DEFAULTS, *cls.DEFAULT_SETS]
+    if name not in known:
+        raise ParameterError("controller.defaults", name, f"is not a set of defaults of controller `{cls.name}` "
+                             f"(known: {', '.join(known)})")
+    return name
+
+
+def resolve_params(cls: type[Controller], given: Mapping[str, Any],
+                   defaults: str = CURRENT_DEFAULTS) -> dict[str, float]:
     """The class's parameters with the given values checked (unknown names, non-numbers, out of range and
-    missing required ones are ParameterErrors naming `controller.<name>`)."""
+    missing required ones are ParameterErrors naming `controller.<name>`); those not given follow the named
+    set `defaults`."""
     spec = cls.PARAMETERS
     unknown = sorted(set(given) - set(spec))
     if unknown:
-        known = ", ".join(["rate", "type", *spec])
+        known = ", ".join(["rate", "type", "defaults", *spec])
         raise ParameterError(f"controller.{unknown[0]}", given[unknown[0]],
                              f"is not a parameter of controller `{cls.name}` (known: {known})")
+    preset = cls.DEFAULT_SETS.get(defaults, {}) if defaults != CURRENT_DEFAULTS else {}
     out = {}
     for key, p in spec.items():
-        value = given.get(key, p.default)
+        value = given.get(key, preset.get(key, p.default))
         field = f"controller.{key}"
         if value is None:
             raise ParameterError(field, value, f"is required by controller `{cls.name}` ({p.meaning} [{p.unit}])")

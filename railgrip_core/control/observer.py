@@ -57,8 +57,9 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from .base import (SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
+from .base import (LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
                    no_wheel_reading)
+from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
 
@@ -141,12 +142,28 @@ class ObserverPeakSeeking(PerAxleController):
                              "none needed with exact sensors"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
+        "low_speed": LOW_SPEED,
+        "low_speed_slip": LOW_SPEED_SLIP,
+        "low_speed_acceleration": LOW_SPEED_ACCELERATION,
+    }
+
+    # every default as it was when the bags in bags/control/ were recorded (base.LEGACY_DEFAULTS): a recorded
+    # mapping without `defaults` re-simulates with these, whatever the registered defaults are
+    DEFAULT_SETS = {
+        LEGACY_DEFAULTS: {"drop_fraction": 0.15, "min_drop": 2000.0, "detection_window": 0.03,
+            "backoff_factor": 0.75, "force_backoff": 1.0, "dwell_backoff": 0.0, "detection_delay": 0.0,
+            "slip_force_ratio": 0.0, "probe_confirm_time": 0.0, "recut_force_backoff": 0.0, "hold_time": 0.3,
+            "spin_growth": 0.05, "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0,
+            "resume_fraction": 0.95, "probe_rate": 200.0, "min_speed": 0.0, "dwell_fraction": 0.95,
+            "dwell_probe_rate": 200.0, "spin_excess": 0.0, "spin_mean_time": 0.5, "filter_time": 0.0,
+            "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
     }
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.filter_time), Derivative(self.settle_filter_time),
                           speed_reference_filter(self.speed_filter_time, self.speed_tracking_time),
-                          LowPass(self.spin_mean_time))
+                          LowPass(self.spin_mean_time),
+                          LowSpeedSlip(self.low_speed, self.low_speed_slip, self.low_speed_acceleration))
 
     def force_estimate(self, m: Measurement, k: int, wheel_acceleration: float) -> float:
         return (m.last_command[k] - self.inertia * wheel_acceleration) / (2.0 * m.wheel_radius[k])
@@ -164,8 +181,9 @@ class ObserverPeakSeeking(PerAxleController):
         return self.spin_excess > 0.0 and not a.holding and excess > self.spin_excess
 
     def _cut(self, a: "_AxleState", m: Measurement, k: int, torque: float, remember: bool = True,
-             by_force: bool = True, recut: bool = False) -> None:
-        held_force = 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0)  # 2 r T_hat at the slip [N·m]
+             by_force: bool = True, recut: bool = False, low: bool = False) -> None:
+        # 2 r T_hat at the slip [N·m]; below low_speed T_hat is a staircase's (low_speed.py): no bound from it
+        held_force = math.inf if low else 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0)
         if remember:
             # found by a probe on T_hat, the recovery's fast rise that far behind: the limit, closely
             a.found_probing = (a.probing and by_force and m.t - a.probe_since >= self.probe_confirm_time - 1e-9)
@@ -215,7 +233,14 @@ class ObserverPeakSeeking(PerAxleController):
         if demand <= 0.0:
             a.level = None
             return demand
-        if (t >= a.hold_until - 1e-9 and abs(m.vehicle_speed) >= self.min_speed
+        low = a.low.active(m.vehicle_speed)
+        if low:  # a staircase's T_hat says nothing (low_speed.py): the absolute slip speed and the edge rate do
+            low_slip = a.low(t, m.wheel_radius[k] * m.wheel_speed[k], a.spin, a.reference.rate)
+            while len(a.recent) > 1:  # no T_hat peak from below low_speed is kept for the window above it
+                a.recent.popleft()
+        if low and t >= a.hold_until - 1e-9 and not a.holding and low_slip:
+            self._cut(a, m, k, m.last_command[k], by_force=False, low=True)
+        elif (not low and t >= a.hold_until - 1e-9 and abs(m.vehicle_speed) >= self.min_speed
                 and (self.slipped(a.recent, m.wheel_radius[k]) or self.spinning(spin_excess, a))):
             # a slip out of adhesion marks the peak; one while still settling from the last cut does not.
             # Seen only on the spin (a slow onset), it came late: no probe's mark of the limit
@@ -224,7 +249,8 @@ class ObserverPeakSeeking(PerAxleController):
             a.recent.clear()
             a.recent.append((t, -math.inf, m.last_command[k]))  # a new window starts after the slip
         elif a.holding and t >= a.hold_until - 1e-9 and a.spin > a.spin_at_cut + self.spin_growth:
-            self._cut(a, m, k, a.level, remember=False, recut=True)  # the spin, not this torque, kept it slipping
+            # the spin, not this torque, kept it slipping
+            self._cut(a, m, k, a.level, remember=False, recut=True, low=low)
         elif a.holding and t >= a.hold_until - 1e-9 and spin_rate < -self.settle_rate:
             pass  # the spin built up is still being worked off: recovering now would slip again
         elif a.level is not None and t >= a.hold_until - 1e-9:
@@ -239,8 +265,10 @@ class ObserverPeakSeeking(PerAxleController):
 
 
 class _AxleState:
-    def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference, spin_mean: LowPass):
+    def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference, spin_mean: LowPass,
+                 low: LowSpeedSlip):
         self.acceleration, self.spin_rate, self.reference = acceleration, spin_rate, reference
+        self.low = low  #: the low-speed slip test
         self.spin_mean = spin_mean  #: low-pass of the measured slip speed [m/s]
         self.no_reading = False  #: the last wheel speed was no reading (base.no_wheel_reading)
         self.spin = 0.0  #: measured slip speed r*omega - v_ref (v_ref low-passed) [m/s]

@@ -43,8 +43,9 @@ from __future__ import annotations
 
 import math
 
-from .base import (SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
+from .base import (LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
                    no_wheel_reading)
+from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
 
@@ -93,12 +94,27 @@ class ReduceOnSlip(PerAxleController):
                                   "none needed with exact sensors; ~ a few control periods with a tooth wheel"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
+        "low_speed": LOW_SPEED,
+        "low_speed_slip": LOW_SPEED_SLIP,
+        "low_speed_acceleration": LOW_SPEED_ACCELERATION,
+    }
+
+    # every default as it was when the bags in bags/control/ were recorded (base.LEGACY_DEFAULTS): a recorded
+    # mapping without `defaults` re-simulates with these, whatever the registered defaults are
+    DEFAULT_SETS = {
+        LEGACY_DEFAULTS: {"slip_acceleration_threshold": 1.5, "slip_speed_threshold": 0.1,
+            "slip_ratio_threshold": 0.06, "stable_slip_acceleration": 0.2, "update_interval": 0.05,
+            "reduction_factor": 0.8, "release_interval": 0.3, "release_multiplier": 1.02, "min_fraction": 0.025,
+            "release_slip_fraction": 1.0, "release_filter_time": 0.0, "recut_slip_acceleration": 0.0,
+            "restore_fraction": 0.0, "slip_filter_time": 0.0, "speed_filter_time": 0.0, "speed_tracking_time": 0.0,
+            "low_speed": 0.0},
     }
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.slip_filter_time),
                           speed_reference_filter(self.speed_filter_time, self.speed_tracking_time),
-                          LowPass(self.release_filter_time))
+                          LowPass(self.release_filter_time),
+                          LowSpeedSlip(self.low_speed, self.low_speed_slip, self.low_speed_acceleration))
 
     def slip_speed_limit(self, m: Measurement) -> float:
         """The slip speed threshold at the measured vehicle speed [m/s]."""
@@ -126,7 +142,14 @@ class ReduceOnSlip(PerAxleController):
         a.no_reading = no_wheel_reading(m, k)
         slip_rate = a.slip_rate(t, v_s)
         v_s_filtered = a.release_speed(t, v_s)
-        if self.slipping(m, k, v_s, slip_rate):
+        if a.low.active(m.vehicle_speed):
+            # below the speed of one tooth-wheel edge per period: a rate between samples is a staircase's
+            # (low_speed.py); the absolute slip speed and the rate between edges instead
+            slipping = a.low(t, m.wheel_radius[k] * m.wheel_speed[k], v_s, a.reference.rate)
+            slip_rate = a.low.rate.value - a.reference.rate
+        else:
+            slipping = self.slipping(m, k, v_s, slip_rate)
+        if slipping:
             if not a.latched:  # a new slip: remember the command it happened at
                 a.latched, a.slip_command = True, m.last_command[k]
             if a.cap is None or t - a.last_cut >= self.update_interval - 1e-9 * self.update_interval:
@@ -153,8 +176,9 @@ class ReduceOnSlip(PerAxleController):
 
 
 class _AxleState:
-    def __init__(self, slip_rate: Derivative, reference, release_speed: LowPass):
+    def __init__(self, slip_rate: Derivative, reference, release_speed: LowPass, low: LowSpeedSlip):
         self.slip_rate, self.reference, self.release_speed = slip_rate, reference, release_speed
+        self.low = low  #: the low-speed slip test
         self.no_reading = False  #: the last wheel speed was no reading (base.no_wheel_reading)
         self.cap: float | None = None  #: torque cap [N·m]; None = released (the demand passes)
         self.latched = False  #: a slip was detected and its spin is not yet worked off

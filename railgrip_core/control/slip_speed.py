@@ -26,7 +26,8 @@ mode 3.5 Hz): they are not from a source.
 
 from __future__ import annotations
 
-from .base import SPEED_FILTER, SPEED_TRACKING, Controller, Measurement, Param, clip_traction
+from .base import LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Controller, Measurement, Param, clip_traction
+from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import speed_reference_filter
 
 
@@ -44,17 +45,42 @@ class SlipSpeed(Controller):
                                "a few control periods (Astrom & Hagglund: between Ti and Td)", positive=True),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
+        "low_speed": LOW_SPEED,
+        "low_speed_slip": LOW_SPEED_SLIP,
+        "low_speed_acceleration": LOW_SPEED_ACCELERATION,
+    }
+
+    # every default as it was when the bags in bags/control/ were recorded (base.LEGACY_DEFAULTS): a recorded
+    # mapping without `defaults` re-simulates with these, whatever the registered defaults are
+    DEFAULT_SETS = {
+        LEGACY_DEFAULTS: {"slip_ratio": 0.042, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
+            "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
     }
 
     def reset(self) -> None:
         self._integral: list[float] | None = None
         self._reference = speed_reference_filter(self.speed_filter_time, self.speed_tracking_time)
+        self._edges: list[tuple[float, float]] = []  #: per axle (time [s], reading [rad/s]) of the last edge
 
     def command(self, m: Measurement) -> tuple[float, ...]:
         if self._integral is None:
             self._integral = list(m.last_command)  # bumpless: start where the held command is
+            self._edges = [(m.t, w) for w in m.wheel_speed]
         v_ref = self._reference(m.t, m.vehicle_speed)
         return tuple(self._axle(m, k, v_ref) for k in range(m.n_axles))
+
+    def integration_step(self, m: Measurement, k: int) -> float:
+        """The time the integral moves over at this instant [s]: the control period; below low_speed, where
+        the tooth wheel holds its reading between edges (low_speed.py), the time since the last edge at a new
+        reading and 0 between (a held reading is no new error to integrate)."""
+        if abs(m.vehicle_speed) >= self.low_speed:
+            self._edges[k] = (m.t, m.wheel_speed[k])
+            return self.period
+        t_edge, reading = self._edges[k]
+        if m.wheel_speed[k] == reading:
+            return 0.0
+        self._edges[k] = (m.t, m.wheel_speed[k])
+        return m.t - t_edge
 
     def set_point(self, v_ref: float) -> float:
         return self.slip_speed_offset + self.slip_ratio * abs(v_ref)
@@ -68,5 +94,8 @@ class SlipSpeed(Controller):
             out_for_tracking = 0.0  # coasting or braking: the integrator unwinds to zero
         else:
             out_for_tracking = out
-        self._integral[k] += self.period * (self.ki * e + (out_for_tracking - u) / self.tracking_time)
+        # below low_speed the step is the time since the last edge, at most tracking_time (the back-calculation
+        # of a longer step would overshoot)
+        step = min(self.integration_step(m, k), self.tracking_time) if self.low_speed > 0.0 else self.period
+        self._integral[k] += step * (self.ki * e + (out_for_tracking - u) / self.tracking_time)
         return out

@@ -19,7 +19,7 @@ track:
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
 torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
 controller:
-  {type: observer, rate: 100.0, speed_tracking_time: 0.3, filter_time: 0.015, min_speed: 3.0, spin_excess: 0.1,
+  {type: observer, rate: 100.0, defaults: exact_sensor, speed_tracking_time: 0.3, filter_time: 0.015, min_speed: 3.0, spin_excess: 0.1,
    detection_delay: 0.15, hold_time: 0.2, resume_fraction: 0.85, probe_rate: 5000.0, probe_confirm_time: 0.15,
    dwell_fraction: 0.98, dwell_probe_rate: 15.0, slip_force_ratio: 0.85, force_backoff: 0.4,
    dwell_backoff: 0.55, backoff_factor: 0.65, min_drop: 800.0, recut_force_backoff: 0.2}

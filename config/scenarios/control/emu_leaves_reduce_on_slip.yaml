@@ -18,7 +18,7 @@ track:
   - {from: 20.0, to: 200.0, preset: leaves}         # leaf film [m]: mu0 0.05 (T0 4.2 kN), T01 0.4 T0, limit ~4.1 kN·m
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
 torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
-controller: {type: reduce_on_slip, rate: 100.0, speed_tracking_time: 0.3, slip_filter_time: 0.05}
+controller: {type: reduce_on_slip, rate: 100.0, defaults: exact_sensor, speed_tracking_time: 0.3, slip_filter_time: 0.05}
 # speed_tracking_time: v_ref through a ramp tracker (0.3 s: 1 % radar noise down to ~0.2 %, no lag while
 # accelerating); slip_filter_time: 50 ms on the slip acceleration (tooth-wheel edge timing at 26 ms per pulse at
 # 1 m/s).  Other parameters: the defaults (docs/control.md).

@@ -18,7 +18,7 @@ track:
   - {from: 20.0, to: 200.0, factor: 0.6}            # wet patch [m]: T0 13.2 kN, limit ~12.9 kN·m
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
 torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
-controller: {type: reduce_on_slip, rate: 100.0, speed_tracking_time: 0.3, slip_filter_time: 0.05,
+controller: {type: reduce_on_slip, rate: 100.0, defaults: exact_sensor, speed_tracking_time: 0.3, slip_filter_time: 0.05,
              slip_acceleration_threshold: 1.0, slip_ratio_threshold: 0.045,
              release_slip_fraction: 0.5, release_filter_time: 0.1, restore_fraction: 0.8}
 # speed_tracking_time: v_ref through a ramp tracker (0.3 s: 1 % radar noise down to ~0.2 %, no lag while

@@ -18,7 +18,7 @@ track:
   - {from: 20.0, to: 200.0, factor: 0.6}            # wet patch [m]: T0 13.2 kN, limit ~12.9 kN·m
 sensors: {pulses_per_rev: 100, speed_noise: 0.01, seed: 1}
 torque: [[0.0, 0.0], [0.5, 16000.0], [24.0, 16000.0]]   # driver's demand per axle [s, N·m]
-controller: {type: slip_speed, rate: 100.0, speed_tracking_time: 0.3, slip_ratio: 0.025}
+controller: {type: slip_speed, rate: 100.0, defaults: exact_sensor, speed_tracking_time: 0.3, slip_ratio: 0.025}
 # slip_ratio 0.025: the wet patch's creep peak is 2 alpha T0 = 2.6 % (the default 4.2 % is above it and the
 # contact stick-slips at the set point); the same setting on the leaves patch (peak 0.84 %) is still above it.
 # speed_tracking_time as for reduce_on_slip.
