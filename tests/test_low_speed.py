@@ -1,0 +1,121 @@
+"""The low-speed start the reference laws share (railgrip_core/control/low_speed.py) and the named sets of
+defaults a `controller:` mapping resolves with (base.DEFAULT_SETS, control.as_recorded)."""
+
+from __future__ import annotations
+
+import pytest
+
+from railgrip_core.control import (CONTROLLERS, CURRENT_DEFAULTS, LEGACY_DEFAULTS, Measurement, as_recorded,
+                                   controller_from_mapping, to_record)
+from railgrip_core.control.low_speed import EdgeRate, LowSpeedSlip
+from railgrip_core.errors import ParameterError
+from railgrip_core.params import load_params_file
+
+from conftest import PARAMS
+
+P = load_params_file(PARAMS)
+R = P.wheel_radius
+
+
+def staircase(v0: float, a: float, pulses: int, rate: float, n: int):
+    """(t, r*omega_meas) at n control instants of a wheel accelerating at a [m/s^2] from v0 [m/s], read by edge
+    timing with `pulses` per revolution: the speed over the last whole edge interval, held between edges."""
+    pitch = 2.0 * 3.141592653589793 * R / pulses  # [m] of rim per edge
+    out, edges, x, t, v, dt = [], [], 0.0, 0.0, v0, 1e-4
+    for i in range(1, n + 1):
+        while t < i / rate - 1e-12:
+            x += v * dt + 0.5 * a * dt * dt
+            v += a * dt
+            t += dt
+            if x >= pitch * (len(edges) + 1):
+                edges.append(t)
+        reading = pitch / (edges[-1] - edges[-2]) if len(edges) >= 2 else 0.0
+        out.append((i / rate, reading))
+    return out
+
+
+def test_the_rate_between_edges_is_the_staircase_slope_where_the_rate_between_samples_jumps():
+    samples = staircase(0.5, 0.5, 100, 100.0, 200)  # 0.5 -> 1.5 m/s: one edge every 26-53 ms
+    rate, between_samples, previous = EdgeRate(), [], None
+    edge_rates = []
+    for t, x in samples:
+        edge_rates.append(rate(t, x))
+        if previous is not None and previous[1] > 0.0:
+            between_samples.append((x - previous[1]) / (t - previous[0]))
+        previous = (t, x)
+    assert max(between_samples) > 2.0  # a jump of one edge interval's speed change over one 10 ms period
+    # the slope, up to the 10 ms at which a new reading is seen (measured 0.26-0.91, mean 0.525 m/s^2): below
+    # the 1 m/s^2 the test takes for a slip, where the rate between samples is 2.5
+    assert all(0.0 < r < 1.0 for r in edge_rates[60:]), edge_rates[60:]
+    assert sum(edge_rates[60:]) / len(edge_rates[60:]) == pytest.approx(0.5, abs=0.05)
+
+
+def test_a_reading_of_zero_restarts_the_edge_rate():
+    rate = EdgeRate()
+    rate(0.01, 1.0)
+    assert rate(0.02, 1.1) == pytest.approx(10.0)
+    assert rate(0.03, 0.0) == 0.0 and rate(0.04, 1.2) == 0.0  # no rate across a missing reading
+    assert rate(0.05, 1.3) == pytest.approx(10.0)
+
+
+def test_the_low_speed_test_takes_a_spin_not_a_staircase():
+    low = LowSpeedSlip(5.0, 0.3, 1.0)
+    assert low.active(4.9) and not low.active(5.0)
+    adhering = [low(t, x, x - 0.999 * x, 0.5) for t, x in staircase(0.5, 0.5, 100, 100.0, 200)]
+    assert not any(adhering)  # the creep slip and the staircase: no slip
+    low.reset()
+    assert low(0.01, 1.0, 0.31, 0.5)  # an absolute slip speed above 0.3 m/s
+    low.reset()
+    low(0.01, 1.0, 0.0, 0.5)
+    assert low(0.05, 1.1, 0.05, 0.5)  # 2.5 m/s^2 between edges against the body's 0.5 m/s^2
+
+
+def _reduce_on_slip_commands(params, speeds):
+    """reduce_on_slip's commands at 100 Hz for (v_ref, r*omega) pairs, demand 10 kN·m."""
+    c = controller_from_mapping({"type": "reduce_on_slip", **params})
+    out = []
+    for i, (v, w) in enumerate(speeds):
+        m = Measurement(t=0.01 * (i + 1), wheel_speed=(w / R,), vehicle_speed=v, demand=(10000.0,),
+                        last_command=(out[-1] if out else 10000.0,), wheel_radius=(R,))
+        out.append(c.command(m)[0])
+    return out
+
+
+def test_reduce_on_slip_below_low_speed_passes_a_staircase_and_cuts_a_spin():
+    steps = staircase(0.5, 0.5, 100, 100.0, 200)
+    rolling = [(t * 0.5 + 0.5, x) for t, x in steps]  # the body at the wheel's speed: adhesion
+    assert min(_reduce_on_slip_commands({}, rolling)) < 10000.0  # the rate between samples cuts
+    low = {"low_speed": 5.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0}
+    assert _reduce_on_slip_commands(low, rolling) == [10000.0] * len(rolling)
+    spinning = [(v, x + (0.5 if i >= 100 else 0.0)) for i, (v, x) in enumerate(rolling)]
+    assert min(_reduce_on_slip_commands(low, spinning)[100:]) < 8000.0
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_the_legacy_set_is_every_default_the_bags_were_recorded_with(name):
+    cls = CONTROLLERS[name]
+    legacy = cls.DEFAULT_SETS[LEGACY_DEFAULTS]
+    required = {k for k, p in cls.PARAMETERS.items() if p.default is None}
+    new = {"low_speed_slip", "low_speed_acceleration"}  # used only with low_speed > 0, which the set turns off
+    assert set(legacy) == set(cls.PARAMETERS) - required - new and legacy["low_speed"] == 0.0
+    extra = {"inertia": P.inertia} if required else {}
+    old = controller_from_mapping({"type": name, "defaults": LEGACY_DEFAULTS, **extra})
+    assert old.defaults == LEGACY_DEFAULTS and all(old.params[k] == v for k, v in legacy.items())
+    given = controller_from_mapping({"type": name, "defaults": LEGACY_DEFAULTS, "low_speed": 2.0, **extra})
+    assert given.params["low_speed"] == 2.0  # a value given wins over the set
+    now = controller_from_mapping({"type": name, **extra})
+    assert now.defaults == CURRENT_DEFAULTS and all(now.params[k] == p.default for k, p in cls.PARAMETERS.items()
+                                                     if p.default is not None)
+
+
+def test_an_unknown_set_of_defaults_is_named():
+    with pytest.raises(ParameterError) as err:
+        controller_from_mapping({"type": "slip_speed", "defaults": "tuned"})
+    assert err.value.field == "controller.defaults" and "exact_sensor" in str(err.value)
+
+
+def test_a_recorded_mapping_without_a_set_is_the_legacy_one_and_a_recording_names_its_own():
+    assert as_recorded({"type": "slip_speed"})["defaults"] == LEGACY_DEFAULTS
+    assert as_recorded({"type": "slip_speed", "defaults": CURRENT_DEFAULTS})["defaults"] == CURRENT_DEFAULTS
+    assert to_record({"type": "slip_speed"}) == {"type": "slip_speed", "defaults": CURRENT_DEFAULTS}
+    assert as_recorded(to_record({"type": "slip_speed"}))["defaults"] == CURRENT_DEFAULTS
