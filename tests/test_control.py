@@ -28,8 +28,8 @@ P = load_params_file(PARAMS)
 PUBLISH_RATE = 1000.0
 # A demand above the adhesion limit (21.6 kN·m for T0 = 22 kN): a ramp to 27 kN·m in 5 s, held to 15 s.
 DEMAND, DURATION, _ = cases(P)["above the limit (ramp to 27 kN·m in 5 s)"]
-OBSERVER = {"type": "observer", "inertia": P.inertia}
-DOCS = {"reduce_on_slip": {"type": "reduce_on_slip"}, "slip_speed": {"type": "slip_speed"}, "observer": OBSERVER}
+OBSERVER = {"type": "observer", "defaults": "exact_sensor", "inertia": P.inertia}
+DOCS = {"reduce_on_slip": {"type": "reduce_on_slip", "defaults": "exact_sensor"}, "slip_speed": {"type": "slip_speed", "defaults": "exact_sensor"}, "observer": OBSERVER}
 # "Sustained stick-slip": a vibration interval (slip events closer than analysis.DEFAULT_MAX_GAP = 0.25 s
 # grouped) longer than this.  Open loop above the limit it lasts as long as the demand does.
 SUSTAINED = 1.0  # [s]
@@ -225,7 +225,7 @@ def test_the_observer_takes_no_t_hat_dip_for_a_slip_below_min_speed():
 
 def reduce_on_slip_caps(slip_speeds, **params):
     """reduce_on_slip's commands (demand 15 kN·m, v_ref 5 m/s, 100 Hz) for a scripted slip speed r*omega - v_ref."""
-    c = controller_from_mapping({"type": "reduce_on_slip", **params})
+    c = controller_from_mapping({"type": "reduce_on_slip", "defaults": "exact_sensor", **params})
     r, v_ref, demand, out = P.wheel_radius, 5.0, 15000.0, []
     for i, v_s in enumerate(slip_speeds):
         m = Measurement(t=0.01 * (i + 1), wheel_speed=((v_ref + v_s) / r,), vehicle_speed=v_ref, demand=(demand,),
@@ -278,16 +278,16 @@ def test_no_controller_cuts_a_demand_the_contact_holds():
 # --- parameters -----------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("doc, field", [
-    ({"type": "slip_speed", "kp_gain": 1.0}, "controller.kp_gain"),
-    ({"type": "slip_speed", "kp": -1.0}, "controller.kp"),
-    ({"type": "slip_speed", "ki": "fast"}, "controller.ki"),
-    ({"type": "reduce_on_slip", "reduction_factor": 1.5}, "controller.reduction_factor"),
-    ({"type": "reduce_on_slip", "update_interval": 0.0}, "controller.update_interval"),
+    ({"type": "slip_speed", "defaults": "exact_sensor", "kp_gain": 1.0}, "controller.kp_gain"),
+    ({"type": "slip_speed", "defaults": "exact_sensor", "kp": -1.0}, "controller.kp"),
+    ({"type": "slip_speed", "defaults": "exact_sensor", "ki": "fast"}, "controller.ki"),
+    ({"type": "reduce_on_slip", "defaults": "exact_sensor", "reduction_factor": 1.5}, "controller.reduction_factor"),
+    ({"type": "reduce_on_slip", "defaults": "exact_sensor", "update_interval": 0.0}, "controller.update_interval"),
     ({"type": "pid"}, "controller.type"),
     ({"kp": 1.0}, "controller.type"),
-    ({"type": "observer"}, "controller.inertia"),
-    ({"type": "slip_speed", "rate": -100.0}, "controller.rate"),
-    ({"type": "slip_speed", "rate": True}, "controller.rate"),
+    ({"type": "observer", "defaults": "exact_sensor"}, "controller.inertia"),
+    ({"type": "slip_speed", "defaults": "exact_sensor", "rate": -100.0}, "controller.rate"),
+    ({"type": "slip_speed", "defaults": "exact_sensor", "rate": True}, "controller.rate"),
 ])
 def test_bad_parameters_are_named(doc, field):
     with pytest.raises(ParameterError) as err:
@@ -296,10 +296,10 @@ def test_bad_parameters_are_named(doc, field):
 
 
 def test_a_scenarios_controller_mapping_gives_scenario_errors():
-    ctrl = controller_from_scenario({"type": "slip_speed", "rate": 200.0, "kp": 1.0e5}, "scn.yaml", 1000.0)
+    ctrl = controller_from_scenario({"type": "slip_speed", "defaults": "exact_sensor", "rate": 200.0, "kp": 1.0e5}, "scn.yaml", 1000.0)
     assert ctrl.rate == 200.0 and ctrl.kp == 1.0e5 and ctrl.ki == SlipSpeed.PARAMETERS["ki"].default
-    for doc, field in [({"type": "slip_speed", "rate": 300.0}, "controller.rate"),
-                       ({"type": "slip_speed", "kp": -2.0}, "controller.kp"),
+    for doc, field in [({"type": "slip_speed", "defaults": "exact_sensor", "rate": 300.0}, "controller.rate"),
+                       ({"type": "slip_speed", "defaults": "exact_sensor", "kp": -2.0}, "controller.kp"),
                        ({"type": "nope"}, "controller.type")]:
         with pytest.raises(ScenarioError) as err:
             controller_from_scenario(doc, "scn.yaml", 1000.0)
@@ -310,7 +310,7 @@ def test_the_control_rate_must_divide_the_publish_rate():
     assert control_steps(100.0, 1000.0) == 10 and control_steps(1000.0, 1000.0) == 1
     for rate in (300.0, 2000.0):
         with pytest.raises(ParameterError, match="controller.rate") as err:
-            run_closed_loop(SingleAxlePlant(P), controller_from_mapping({"type": "slip_speed", "rate": rate}),
+            run_closed_loop(SingleAxlePlant(P), controller_from_mapping({"type": "slip_speed", "defaults": "exact_sensor", "rate": rate}),
                             lambda t: 0.0, 1.0, PUBLISH_RATE)
         assert err.value.value == rate
 

@@ -71,7 +71,7 @@ class Stacked:
                               axle("measured_wheel_speed"), first.measured_vehicle_speed)
 
 
-DOCS = [{"type": "reduce_on_slip"}, {"type": "slip_speed"}, {"type": "observer", "inertia": P.inertia}]
+DOCS = [{"type": "reduce_on_slip", "defaults": "exact_sensor"}, {"type": "slip_speed", "defaults": "exact_sensor"}, {"type": "observer", "defaults": "exact_sensor", "inertia": P.inertia}]
 
 
 @pytest.mark.parametrize("doc", DOCS, ids=lambda d: d["type"])
@@ -148,7 +148,7 @@ def test_the_observer_holds_with_a_noisy_speed_reference_once_filtered():
     its figures (measured 93.06 % above the limit, re-adhesion 0.04 s on the patch)."""
     from railgrip_core.control.study import cases, run_metrics
 
-    doc = {"type": "observer", "inertia": P.inertia, "speed_filter_time": 0.2}
+    doc = {"type": "observer", "defaults": "exact_sensor", "inertia": P.inertia, "speed_filter_time": 0.2}
     for name, (demand, duration, changes) in cases(P).items():
         plant = NoisyReference(SingleAxlePlant(P, adhesion_changes=changes), 0.01)
         run = run_closed_loop(plant, controller_from_mapping(doc), profile_demand(demand, 1e-3), duration, 1000.0)

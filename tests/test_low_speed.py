@@ -84,8 +84,8 @@ def _reduce_on_slip_commands(params, speeds):
 def test_reduce_on_slip_below_low_speed_passes_a_staircase_and_cuts_a_spin():
     steps = staircase(0.5, 0.5, 100, 100.0, 200)
     rolling = [(t * 0.5 + 0.5, x) for t, x in steps]  # the body at the wheel's speed: adhesion
-    assert min(_reduce_on_slip_commands({}, rolling)) < 10000.0  # the rate between samples cuts
-    low = {"low_speed": 5.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0}
+    assert min(_reduce_on_slip_commands({"defaults": "exact_sensor"}, rolling)) < 10000.0  # the rate between samples cuts
+    low = {"defaults": "exact_sensor", "low_speed": 5.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0}
     assert _reduce_on_slip_commands(low, rolling) == [10000.0] * len(rolling)
     spinning = [(v, x + (0.5 if i >= 100 else 0.0)) for i, (v, x) in enumerate(rolling)]
     assert min(_reduce_on_slip_commands(low, spinning)[100:]) < 8000.0

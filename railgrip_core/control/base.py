@@ -78,6 +78,8 @@ class Controller:
         self.rate = check_rate(self.DEFAULT_RATE if rate is None else rate, self.name)
         self.defaults = check_defaults(type(self), defaults)  #: the named set the unset parameters follow
         self.params = resolve_params(type(self), params, self.defaults)
+        if self.params.get("speed_filter_time", 0.0) > 0.0 and "speed_tracking_time" not in params:
+            self.params["speed_tracking_time"] = 0.0  # a low-pass asked for replaces the default tracker
         for key, value in self.params.items():
             setattr(self, key, value)
         if self.params.get("speed_filter_time", 0.0) > 0.0 and self.params.get("speed_tracking_time", 0.0) > 0.0:
@@ -125,9 +127,9 @@ class PerAxleController(Controller):
 SPEED_FILTER = Param(0.0, "s", "low-pass time constant of the vehicle speed reference; 0 = none",
                      "none needed with exact sensors; a radar's noise wants ~0.1-0.3 s (docs/control.md)")
 # ... or a second-order tracker of the same reference, which does not lag behind an accelerating vehicle
-SPEED_TRACKING = Param(0.0, "s", "time constant (1/natural frequency) of a ramp-tracking filter of the vehicle "
-                       "speed reference, instead of the low-pass; 0 = none",
-                       "0.3 s against 1 % radar noise on the EMU (docs/control.md, whole-vehicle runs)")
+SPEED_TRACKING = Param(0.3, "s", "time constant (1/natural frequency) of a ramp-tracking filter of the vehicle "
+                       "speed reference, instead of the low-pass (a speed_filter_time given replaces it); 0 = none",
+                       "against 1-2 % radar noise on the EMU (docs/control.md, whole-vehicle runs and the family)")
 
 
 def check_rate(rate: Any, name: str = "") -> float:

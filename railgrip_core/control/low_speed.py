@@ -27,7 +27,7 @@ import math
 from .base import Param
 
 # the parameters every law with a low-speed start declares (defaults: docs/control.md, "The low-speed start")
-LOW_SPEED = Param(0.0, "m/s", "below this measured vehicle speed, slips are detected from the absolute slip speed "
+LOW_SPEED = Param(5.0, "m/s", "below this measured vehicle speed, slips are detected from the absolute slip speed "
                   "and the wheel's acceleration between tooth-wheel edges (low_speed.py); 0 = off",
                   "above 2 pi r f_c / ppr = 2.6 m/s (EMU, 100 pulses, 100 Hz); 5 m/s covers 60 pulses at 100 Hz "
                   "(4.4 m/s) and 100 pulses at 200 Hz (5.3 m/s, nearly)")

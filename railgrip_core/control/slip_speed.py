@@ -34,7 +34,7 @@ from .signals import speed_reference_filter
 class SlipSpeed(Controller):
     name = "slip_speed"
     PARAMETERS = {
-        "slip_ratio": Param(0.042, "-", "speed-proportional set point of the slip speed",
+        "slip_ratio": Param(0.025, "-", "speed-proportional set point of the slip speed",
                             "0.93 of the paper EMU's creep ratio at T0 (0.045)"),
         "slip_speed_offset": Param(0.005, "m/s", "constant part of the slip speed set point",
                                    "small: at rest the creep slip is 0 at any force below T0, so without it the law never "

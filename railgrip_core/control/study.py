@@ -45,8 +45,11 @@ def cases(p: ModelParams) -> dict[str, tuple[TorqueProfile, float, list]]:
 
 
 def controllers(p: ModelParams) -> dict[str, dict]:
-    return {"reduce_on_slip": {"type": "reduce_on_slip"}, "slip_speed": {"type": "slip_speed"},
-            "observer": {"type": "observer", "inertia": p.inertia}}
+    """The reference laws as the exact-sensor study has them: the `exact_sensor` set of defaults (base.py; the
+    registered defaults are the family's, for tooth wheels and a noisy speed reference)."""
+    return {"reduce_on_slip": {"type": "reduce_on_slip", "defaults": "exact_sensor"},
+            "slip_speed": {"type": "slip_speed", "defaults": "exact_sensor"},
+            "observer": {"type": "observer", "defaults": "exact_sensor", "inertia": p.inertia}}
 
 
 def run_metrics(p: ModelParams, run) -> list:
