@@ -181,3 +181,18 @@ def test_bench_control_refuses_a_budget_that_is_not_positive(flag, capsys):
     with pytest.raises(SystemExit) as err:
         bench_main(["observer", flag, "0", "--in-process"])
     assert err.value.code == 2 and flag in capsys.readouterr().err
+
+
+def test_bench_control_draws_one_cases_traces_and_refuses_a_case_it_does_not_have(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    family = tmp_path / "family.yaml"
+    doc = _small_doc()
+    doc["parameters"] = str(FAMILY.parent / doc["parameters"])
+    doc["duration"] = 1.0
+    family.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "o"
+    assert bench_main(["slip_speed", "--family", str(family), "--in-process", "--out", str(out),
+                       "--traces", "base"]) == 0
+    assert (out / "traces.png").stat().st_size > 10_000 and (out / "utilisation.png").exists()
+    assert bench_main(["slip_speed", "--family", str(family), "--in-process", "--traces", "nothing"]) == 2
+    assert "--traces 'nothing'" in capsys.readouterr().err

@@ -133,7 +133,15 @@ def run_bench_task(task: BenchTask) -> BenchRow:
 
 
 def _run_and_measure(task: BenchTask, budget: RunBudget) -> BenchRow:
+    scenario, samples, driver, error = run_task(task, budget)
+    return measure(task.case.name, task.label, [a.params for a in scenario.vehicle.axles], samples, driver, error)
+
+
+def run_task(task: BenchTask, budget: RunBudget | None = None):
+    """One bench run: (scenario, VehicleSamples, the driver's demand (n, N) [N·m], controller error or "");
+    RunTimedOut past the budget (the task's own if none is given)."""
     from ..scenario import make_plant
+    budget = budget or RunBudget(task.cpu_budget, task.wall_budget)
     case = task.case
     if task.controller == OPEN_LOOP:
         scenario = case.scenario()
@@ -155,7 +163,7 @@ def _run_and_measure(task: BenchTask, budget: RunBudget) -> BenchRow:
             controller = scenario.controller
         run = _closed_loop(scenario, plant, controller, budget)
         samples, driver, error = run.samples, run.driver_demand, str(run.error or "")
-    return measure(case.name, task.label, [a.params for a in scenario.vehicle.axles], samples, driver, error)
+    return scenario, samples, driver, error
 
 
 def measure(case: str, label: str, axle_params: Sequence[Any], s, driver: np.ndarray, error: str = "") -> BenchRow:

@@ -40,6 +40,8 @@ def parse_args(argv):
     parser.add_argument("--cases", metavar="WORDS", help="only the cases whose name contains one of these "
                         "comma-separated words")
     parser.add_argument("--out", metavar="DIR", help="write DIR/rows.csv, DIR/table.md and DIR/utilisation.png")
+    parser.add_argument("--traces", metavar="CASE", help="with --out: also DIR/traces.png, the leading axle's traces "
+                        "of the first case whose name contains CASE, per controller (run again in-process)")
     parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
     parser.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler, e.g. tcp://HOST:8786")
     parser.add_argument("--in-process", action="store_true", help="no Dask: run the cases one after the other")
@@ -137,6 +139,8 @@ def main(argv=None) -> int:
             cases = tuple(c for c in cases if any(w in c.name for w in words))
             if not cases:
                 raise RailgripError(f"--cases {args.cases!r}: no case of {args.family} matches")
+        if args.traces and not any(args.traces in c.name for c in cases):
+            raise RailgripError(f"--traces {args.traces!r}: no case of the bench matches")
         rows = run(cases, docs, args)
     except KeyboardInterrupt:
         return 130
@@ -160,6 +164,9 @@ def main(argv=None) -> int:
         try:
             from .bench_plot import write_utilisation_plot
             write_utilisation_plot(rows, out / "utilisation.png", f"{Path(family.source).name}: utilisation")
+            if args.traces:
+                from .bench_plot import write_case_traces
+                write_case_traces(next(c for c in cases if args.traces in c.name), docs, out / "traces.png")
         except ImportError as err:
             print(f"railgrip bench-control: no plot ({err}; pip install 'railgrip[plot]')", file=sys.stderr)
     return 0
