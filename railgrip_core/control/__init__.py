@@ -123,6 +123,7 @@ def controller_from_scenario(doc: Any, source: str, publish_rate: float,
     return controller
 
 
-__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "LEGACY_DEFAULTS", "as_recorded", "to_record", "Controller", "Measurement", "Param", "PerAxleController", "controller_class",
+__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "LEGACY_DEFAULTS", "as_recorded", "to_record", "Controller",
+           "Measurement", "Param", "PerAxleController", "controller_class",
            "controller_from_mapping", "controller_from_scenario", "register", "PHYSICAL_CONSTANTS",
            "with_physical_constants"]

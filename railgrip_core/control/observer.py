@@ -71,41 +71,52 @@ class ObserverPeakSeeking(PerAxleController):
         "drop_fraction": Param(0.15, "-", "slip when T_hat falls this fraction below its recent peak",
                                "below the jump T0 -> T01 (0.4 of T0 on the paper's EMU)", positive=True,
                                maximum=1.0),
-        "min_drop": Param(800.0, "N", "and at least this much", "a quarter of T0 - T01 = 8800 N on the paper's "
-                          "EMU; above the ripple of T_hat in adhesion"),
+        "min_drop": Param(800.0, 'N',
+            'and at least this much',
+            "a tenth of T0 - T01 on the leaf film (2.5 kN); above T_hat's ripple with the 15 ms filter; "
+            '2000 N in exact_sensor'),
         "detection_window": Param(0.03, "s", "the recent peak is taken over this long",
                                   "the drop spreads over <= 2 control periods of the derivative", positive=True),
         "backoff_factor": Param(0.75, "-", "command after a slip, fraction of the torque at the slip",
                                 "below M*/M_th = 0.795 on the paper's EMU (docs/model.md)", maximum=1.0),
-        "force_backoff": Param(0.8, "-", "and at most this fraction of 2 r T_hat at the slip",
-                               "1 (2 r T_hat, about the stick-slip mean); 0.8 in the whole-vehicle scenarios: "
-                               "2 r T_hat of a slip onto the wet patch was up to 1.05 M* there (measured)",
-                               positive=True, maximum=1.0),
-        "dwell_backoff": Param(0.75, "-", "after a slip out of a recovery or a probe (the command near the "
-                               "limit), cut to this fraction of the slip torque instead; 0 = the backoff_factor / "
-                               "force_backoff rule", "off (docs/control.md); 0.75 on the wet patch: below M*/M_lim "
-                               "= 0.8 for T01 = 0.6 T0 and shallower than 2 r T_hat ~ 2 r T01 just after the slip; "
-                               "0.65 on leaves (T01 = 0.4 T0: M*/M_lim = 0.7)",
-                               maximum=1.0),
-        "detection_delay": Param(0.08, "s", "the slip torque remembered is the command this long before the "
-                                 "detection; 0 = the command at detection", "0; 0.08 s in the whole-vehicle "
-                                 "scenarios: drive lag 0.02 s + filter_time + the drop below the threshold; a "
-                                 "20 kN·m/s recovery overshoots the limit by 1.8 kN·m at detection (measured)"),
-        "slip_force_ratio": Param(0.85, "-", "after a slip out of the passing demand (onto a patch), take the "
-                                  "limit as at most 2 r T_hat at the slip over this; 0 = off",
-                                  "off (docs/control.md); 0.85 in the whole-vehicle scenarios: the slip is "
-                                  "detected once T_hat is 0.85 of its peak (drop_fraction), T0", maximum=1.0),
-        "probe_confirm_time": Param(0.15, "s", "a slip counts as found while probing once the probe has gone on "
-                                    "this long", "0; 0.15 s in the whole-vehicle scenarios: a recovery slip is "
-                                    "detected up to 0.1 s after the fast rise crossed the limit (measured)"),
-        "recut_force_backoff": Param(0.2, "-", "a re-cut after a hold over which the spin grew (spin_growth) goes "
-                                     "to at most this fraction of 2 r T_hat instead of force_backoff; 0 = "
-                                     "force_backoff", "off (docs/control.md); 0.2 on leaves: the spin sheds at "
-                                     "r (2 r T_mean - M) / J + a, and with the whole vehicle on the leaf film a ~ 0.2 "
-                                     "m/s^2, so a cut to 0.8 x 2 r T_hat works off 0.8 m/s of spin in ~2 s "
-                                     "(measured, rear bogie)", maximum=1.0),
-        "hold_time": Param(0.2, "s", "hold the backed-off command this long",
-                           "one period of the 3.5 Hz contact mode"),
+        "force_backoff": Param(0.8, '-',
+            'and at most this fraction of 2 r T_hat at the slip',
+            "0.8: 2 r T_hat of a slip onto the wet patch was up to 1.05 M* (measured on the bags' "
+            'scenario); 1 in exact_sensor',
+            positive=True, maximum=1.0),
+        "dwell_backoff": Param(0.75, '-',
+            'after a slip out of a recovery or a probe (the command near the limit), cut to this fraction'
+            ' of the slip torque instead; 0 = the backoff_factor / force_backoff rule',
+            '0.75: below M*/M_lim = 0.8 for T01 = 0.6 T0 and shallower than 2 r T_hat ~ 2 r T01 just '
+            'after the slip; 0 (off) in exact_sensor',
+            maximum=1.0),
+        "detection_delay": Param(0.08, 's',
+            'the slip torque remembered is the command this long before the detection; 0 = the command at'
+            ' detection',
+            '0.08 s: drive lag 0.02 s + filter_time + the drop below the threshold; a 20 kN·m/s recovery '
+            'overshoots the limit by 1.8 kN·m at detection (measured); 0 in exact_sensor'),
+        "slip_force_ratio": Param(0.85, '-',
+            'after a slip out of the passing demand (onto a patch), take the limit as at most 2 r T_hat '
+            'at the slip over this; 0 = off',
+            '0.85: the slip is detected once T_hat is 0.85 of its peak (drop_fraction), T0; 0 (off) in '
+            'exact_sensor',
+            maximum=1.0),
+        "probe_confirm_time": Param(0.15, 's',
+            'a slip counts as found while probing once the probe has gone on this long',
+            '0.15 s: a recovery slip is detected up to 0.1 s after the fast rise crossed the limit '
+            '(measured); 0 in exact_sensor'),
+        "recut_force_backoff": Param(0.2, '-',
+            'a re-cut after a hold over which the spin grew (spin_growth) goes to at most this fraction '
+            'of 2 r T_hat instead of force_backoff; 0 = force_backoff',
+            '0.2: the spin sheds at r (2 r T_mean - M) / J + a, and with the whole vehicle on a leaf film'
+            ' a ~ 0.2 m/s^2, so a re-cut to 0.8 x 2 r T_hat worked off 0.8 m/s of spin in ~2 s (measured,'
+            ' rear bogie); on the family it ended the oil and factor-0.3 stick-slip (9.8 s -> 0.2 s); 0 '
+            '(off) in exact_sensor',
+            maximum=1.0),
+        "hold_time": Param(0.2, 's',
+            'hold the backed-off command this long',
+            "0.2 s, two thirds of the 3.5 Hz contact mode's period (the whole-vehicle scenarios); 0.3 s "
+            'in exact_sensor'),
         "spin_growth": Param(0.05, "m/s", "growth of r*omega - v_ref over a hold that means the slip goes on",
                              "a tenth of the growth over 0.3 s of stick-slip at 0.7 of T0 (measured: 0.35 m/s)",
                              positive=True),
@@ -117,29 +128,37 @@ class ObserverPeakSeeking(PerAxleController):
                                     positive=True),
         "recovery_rate": Param(20000.0, "N·m/s", "rate back up to resume_fraction of the slip torque",
                                "chosen on the model"),
-        "resume_fraction": Param(0.85, "-", "fast recovery stops at this fraction of the slip torque",
-                                 "chosen on the model", maximum=1.0),
-        "probe_rate": Param(5000.0, "N·m/s", "slow rise above resume_fraction, probing for the peak",
-                            "chosen on the model: one probe slip every ~5 s at 21 kN·m"),
+        "resume_fraction": Param(0.85, '-',
+            'fast recovery stops at this fraction of the slip torque',
+            '0.85: the fast recovery stops short of the limit a slip marked, the probe takes the rest; '
+            '0.95 in exact_sensor',
+            maximum=1.0),
+        "probe_rate": Param(5000.0, 'N·m/s',
+            'slow rise above resume_fraction, probing for the peak',
+            '5000 N·m/s: back to the limit within ~0.4 s of a cut at 13 kN·m (whole-vehicle scenarios); '
+            '200 in exact_sensor'),
         "min_speed": Param(0.0, "m/s", "no slip detection from T_hat while the measured vehicle speed is below "
                            "this", "none needed with exact sensors; a 100-pulse tooth wheel gives less than one edge "
                            "per 10 ms control period below 2 pi r rate / pulses = 2.6 m/s (docs/control.md)"),
-        "dwell_fraction": Param(0.98, "-", "after a slip found while probing, recovery goes up to this fraction "
-                                "of the slip torque", "resume_fraction (no dwell); 0.98 in the whole-vehicle "
-                                "scenarios: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the "
-                                "vehicle's acceleration (docs/control.md)",
-                                maximum=1.0),
-        "dwell_probe_rate": Param(15.0, "N·m/s", "probe rate above dwell_fraction after a slip found while "
-                                  "probing", "probe_rate (no dwell); 15 in the whole-vehicle scenarios: one probe "
-                                  "slip per ~17 s at 13 kN·m (docs/control.md)"),
-        "spin_excess": Param(0.1, "m/s", "also a slip when r*omega - v_ref exceeds its own low-pass (spin_mean_time) "
-                             "by this much; 0 = off", "off with exact sensors; 0.1 m/s in the whole-vehicle "
-                             "scenarios: above the creep's rise on a recovery (0.06 m/s at 12 m/s) and the tracked "
-                             "v_ref's noise (docs/control.md)"),
+        "dwell_fraction": Param(0.98, '-',
+            'after a slip found while probing, recovery goes up to this fraction of the slip torque',
+            "0.98: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the vehicle's "
+            'acceleration (docs/control.md); 0.95 (no dwell) in exact_sensor',
+            maximum=1.0),
+        "dwell_probe_rate": Param(15.0, 'N·m/s',
+            'probe rate above dwell_fraction after a slip found while probing',
+            '15 N·m/s: one probe slip per ~17 s at 13 kN·m (docs/control.md); 200 in exact_sensor'),
+        "spin_excess": Param(0.1, 'm/s',
+            'also a slip when r*omega - v_ref exceeds its own low-pass (spin_mean_time) by this much; 0 ='
+            ' off',
+            "0.1 m/s: above the creep's rise on a recovery (0.06 m/s at 12 m/s) and the tracked v_ref's "
+            'noise (docs/control.md); 0 (off) in exact_sensor'),
         "spin_mean_time": Param(0.5, "s", "time constant of that low-pass", "longer than a recovery (0.15 s), "
                                 "shorter than the vehicle's acceleration's change", positive=True),
-        "filter_time": Param(0.015, "s", "low-pass time constant of d omega/dt; 0 = none",
-                             "none needed with exact sensors"),
+        "filter_time": Param(0.015, 's',
+            'low-pass time constant of d omega/dt; 0 = none',
+            "15 ms against a tooth wheel's edge timing: 10 ms lets its ripple through as slips, 20 ms "
+            "smooths a slip's own drop away (docs/control.md); 0 in exact_sensor"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
         "low_speed": LOW_SPEED,

@@ -53,13 +53,17 @@ from .signals import Derivative, LowPass, speed_reference_filter
 class ReduceOnSlip(PerAxleController):
     name = "reduce_on_slip"
     PARAMETERS = {
-        "slip_acceleration_threshold": Param(1.0, "m/s^2", "slip when d(r*omega - v_ref)/dt exceeds this",
-                                             "between adhesion (< 0.3) and a slip (~2.6) on the paper's EMU",
-                                             positive=True),
+        "slip_acceleration_threshold": Param(1.0, 'm/s^2',
+            'slip when d(r*omega - v_ref)/dt exceeds this',
+            '1.0 m/s^2 with the 50 ms slip_filter_time: between adhesion (< 0.3) and a slip (~1.5 on a '
+            'wet patch); 1.5 in exact_sensor',
+            positive=True),
         "slip_speed_threshold": Param(0.1, "m/s", "slip when r*omega - v_ref exceeds this plus the ratio term",
                                       "above the creep slip at T0 (0.045 v) below 6.7 m/s", positive=True),
-        "slip_ratio_threshold": Param(0.045, "-", "speed-proportional part of the slip speed threshold",
-                                      "above the creep slip ratio at T0 (0.045) on the paper's EMU"),
+        "slip_ratio_threshold": Param(0.045, '-',
+            'speed-proportional part of the slip speed threshold',
+            '0.045: above the dry creep of 3.3-3.4 % under 16 kN·m (the whole-vehicle scenarios); 0.06 in'
+            ' exact_sensor'),
         "stable_slip_acceleration": Param(0.2, "m/s^2", "release only while d(r*omega - v_ref)/dt is below this",
                                           "a wheel whose spin still grows is not stable (OpenBVE: 'stable "
                                           "interval')", minimum=-1e9),
@@ -73,26 +77,30 @@ class ReduceOnSlip(PerAxleController):
                                     "1.125-2.0; gentler here, see docs/control.md", minimum=1.0),
         "min_fraction": Param(0.025, "-", "the cap never falls below this fraction of the demand",
                               "OpenBVE (0.025)", maximum=1.0),
-        "release_slip_fraction": Param(0.5, "-", "after a detected slip, release only once r*omega - v_ref has "
-                                       "fallen below this fraction of the slip speed threshold (hysteresis)",
-                                       "1 = no hysteresis (OpenBVE); < 1: the spin built up must be worked off "
-                                       "before the contact can re-adhere (docs/model.md)", positive=True,
-                                       maximum=1.0),
-        "release_filter_time": Param(0.1, "s", "low-pass time constant of r*omega - v_ref for the release and "
-                                     "re-cut tests; 0 = none", "none needed with exact sensors; ~0.1 s against tooth-wheel "
-                                     "and radar noise"),
+        "release_slip_fraction": Param(0.5, '-',
+            'after a detected slip, release only once r*omega - v_ref has fallen below this fraction of '
+            'the slip speed threshold (hysteresis)',
+            '0.5: the spin must be worked off before the contact re-adheres (docs/model.md); 1 (no '
+            'hysteresis, OpenBVE) in exact_sensor',
+            positive=True, maximum=1.0),
+        "release_filter_time": Param(0.1, 's',
+            'low-pass time constant of r*omega - v_ref for the release and re-cut tests; 0 = none',
+            '0.1 s against tooth-wheel and radar noise; 0 in exact_sensor'),
         "recut_slip_acceleration": Param(0.0, "m/s^2", "after a detected slip and until its spin is worked off "
                                          "(only with release_slip_fraction < 1), cut again every update_interval "
                                          "while the low-passed slip speed (release_filter_time) rises faster than "
                                          "this", "0: a spin still growing means M is above M* ~ 0.8 of the limit, "
                                          "where a first cut can leave it below the detection (docs/control.md)",
                                          minimum=-1e9),
-        "restore_fraction": Param(0.8, "-", "the first release after a slip's spin is worked off raises the cap "
-                                  "at once to this fraction of the command at which the slip was detected",
-                                  "0 = off (OpenBVE's plain staged release); 0.8 on the wet patch: back near the "
-                                  "limit the slip showed without x1.02 steps up from a deep cut", maximum=1.0),
-        "slip_filter_time": Param(0.05, "s", "low-pass time constant of the slip acceleration; 0 = none",
-                                  "none needed with exact sensors; ~ a few control periods with a tooth wheel"),
+        "restore_fraction": Param(0.8, '-',
+            "the first release after a slip's spin is worked off raises the cap at once to this fraction "
+            'of the command at which the slip was detected',
+            '0.8: back near the limit the slip showed without x1.02 steps up from a deep cut; 0 '
+            "(OpenBVE's plain staged release) in exact_sensor",
+            maximum=1.0),
+        "slip_filter_time": Param(0.05, 's',
+            'low-pass time constant of the slip acceleration; 0 = none',
+            "50 ms: a tooth wheel's edge timing at 26 ms per pulse at 1 m/s; 0 in exact_sensor"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
         # off by default here: on the family the absolute test cut the far-above demands rolling at 4 m/s to

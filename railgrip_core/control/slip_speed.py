@@ -34,8 +34,10 @@ from .signals import speed_reference_filter
 class SlipSpeed(Controller):
     name = "slip_speed"
     PARAMETERS = {
-        "slip_ratio": Param(0.025, "-", "speed-proportional set point of the slip speed",
-                            "0.93 of the paper EMU's creep ratio at T0 (0.045)"),
+        "slip_ratio": Param(0.025, '-',
+            'speed-proportional set point of the slip speed',
+            "0.025: under the wet patch's creep peak 2 alpha T0 = 2.6 % (0.95 of T0 there); on dry rail "
+            "it limits T to ~12 kN; 0.042 (0.93 of the dry rail's 0.045) in exact_sensor"),
         "slip_speed_offset": Param(0.005, "m/s", "constant part of the slip speed set point",
                                    "small: at rest the creep slip is 0 at any force below T0, so without it the law never "
                                    "starts; with it the set point exceeds the creep peak 0.045 v only below 1.7 m/s"),
