@@ -103,9 +103,10 @@ class ReduceOnSlip(PerAxleController):
             "50 ms: a tooth wheel's edge timing at 26 ms per pulse at 1 m/s; 0 in exact_sensor"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
-        # off by default here: on the family the absolute test cut the far-above demands rolling at 4 m/s to
-        # 25-29 % where the law's own detection (tracked v_ref, filtered slip rate) held 62-75 % (docs/control.md)
-        "low_speed": replace(LOW_SPEED, default=0.0),
+        "low_speed": replace(LOW_SPEED, default=0.0, source=(
+            "off: with the tracked v_ref and the 50 ms slip_filter_time the law's own detection starts from rest "
+            "(family: 82.8 % / 0.58 s from rest on wet); 5 m/s cut the far-above demands rolling at 4 m/s to "
+            "25-29 % against 62-75 % (docs/control.md)")),
         "low_speed_slip": LOW_SPEED_SLIP,
         "low_speed_acceleration": LOW_SPEED_ACCELERATION,
     }
