@@ -57,8 +57,9 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from .base import (SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
+from .base import (LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
                    no_wheel_reading)
+from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
 
@@ -70,41 +71,52 @@ class ObserverPeakSeeking(PerAxleController):
         "drop_fraction": Param(0.15, "-", "slip when T_hat falls this fraction below its recent peak",
                                "below the jump T0 -> T01 (0.4 of T0 on the paper's EMU)", positive=True,
                                maximum=1.0),
-        "min_drop": Param(2000.0, "N", "and at least this much", "a quarter of T0 - T01 = 8800 N on the paper's "
-                          "EMU; above the ripple of T_hat in adhesion"),
+        "min_drop": Param(800.0, 'N',
+            'and at least this much',
+            "a tenth of T0 - T01 on the leaf film (2.5 kN); above T_hat's ripple with the 15 ms filter; "
+            '2000 N in exact_sensor'),
         "detection_window": Param(0.03, "s", "the recent peak is taken over this long",
                                   "the drop spreads over <= 2 control periods of the derivative", positive=True),
         "backoff_factor": Param(0.75, "-", "command after a slip, fraction of the torque at the slip",
                                 "below M*/M_th = 0.795 on the paper's EMU (docs/model.md)", maximum=1.0),
-        "force_backoff": Param(1.0, "-", "and at most this fraction of 2 r T_hat at the slip",
-                               "1 (2 r T_hat, about the stick-slip mean); 0.8 in the whole-vehicle scenarios: "
-                               "2 r T_hat of a slip onto the wet patch was up to 1.05 M* there (measured)",
-                               positive=True, maximum=1.0),
-        "dwell_backoff": Param(0.0, "-", "after a slip out of a recovery or a probe (the command near the "
-                               "limit), cut to this fraction of the slip torque instead; 0 = the backoff_factor / "
-                               "force_backoff rule", "off (docs/control.md); 0.75 on the wet patch: below M*/M_lim "
-                               "= 0.8 for T01 = 0.6 T0 and shallower than 2 r T_hat ~ 2 r T01 just after the slip; "
-                               "0.65 on leaves (T01 = 0.4 T0: M*/M_lim = 0.7)",
-                               maximum=1.0),
-        "detection_delay": Param(0.0, "s", "the slip torque remembered is the command this long before the "
-                                 "detection; 0 = the command at detection", "0; 0.08 s in the whole-vehicle "
-                                 "scenarios: drive lag 0.02 s + filter_time + the drop below the threshold; a "
-                                 "20 kN·m/s recovery overshoots the limit by 1.8 kN·m at detection (measured)"),
-        "slip_force_ratio": Param(0.0, "-", "after a slip out of the passing demand (onto a patch), take the "
-                                  "limit as at most 2 r T_hat at the slip over this; 0 = off",
-                                  "off (docs/control.md); 0.85 in the whole-vehicle scenarios: the slip is "
-                                  "detected once T_hat is 0.85 of its peak (drop_fraction), T0", maximum=1.0),
-        "probe_confirm_time": Param(0.0, "s", "a slip counts as found while probing once the probe has gone on "
-                                    "this long", "0; 0.15 s in the whole-vehicle scenarios: a recovery slip is "
-                                    "detected up to 0.1 s after the fast rise crossed the limit (measured)"),
-        "recut_force_backoff": Param(0.0, "-", "a re-cut after a hold over which the spin grew (spin_growth) goes "
-                                     "to at most this fraction of 2 r T_hat instead of force_backoff; 0 = "
-                                     "force_backoff", "off (docs/control.md); 0.2 on leaves: the spin sheds at "
-                                     "r (2 r T_mean - M) / J + a, and with the whole vehicle on the leaf film a ~ 0.2 "
-                                     "m/s^2, so a cut to 0.8 x 2 r T_hat works off 0.8 m/s of spin in ~2 s "
-                                     "(measured, rear bogie)", maximum=1.0),
-        "hold_time": Param(0.3, "s", "hold the backed-off command this long",
-                           "one period of the 3.5 Hz contact mode"),
+        "force_backoff": Param(0.8, '-',
+            'and at most this fraction of 2 r T_hat at the slip',
+            "0.8: 2 r T_hat of a slip onto the wet patch was up to 1.05 M* (measured on the bags' "
+            'scenario); 1 in exact_sensor',
+            positive=True, maximum=1.0),
+        "dwell_backoff": Param(0.75, '-',
+            'after a slip out of a recovery or a probe (the command near the limit), cut to this fraction'
+            ' of the slip torque instead; 0 = the backoff_factor / force_backoff rule',
+            '0.75: below M*/M_lim = 0.8 for T01 = 0.6 T0 and shallower than 2 r T_hat ~ 2 r T01 just '
+            'after the slip; 0 (off) in exact_sensor',
+            maximum=1.0),
+        "detection_delay": Param(0.08, 's',
+            'the slip torque remembered is the command this long before the detection; 0 = the command at'
+            ' detection',
+            '0.08 s: drive lag 0.02 s + filter_time + the drop below the threshold; a 20 kN·m/s recovery '
+            'overshoots the limit by 1.8 kN·m at detection (measured); 0 in exact_sensor'),
+        "slip_force_ratio": Param(0.85, '-',
+            'after a slip out of the passing demand (onto a patch), take the limit as at most 2 r T_hat '
+            'at the slip over this; 0 = off',
+            '0.85: the slip is detected once T_hat is 0.85 of its peak (drop_fraction), T0; 0 (off) in '
+            'exact_sensor',
+            maximum=1.0),
+        "probe_confirm_time": Param(0.15, 's',
+            'a slip counts as found while probing once the probe has gone on this long',
+            '0.15 s: a recovery slip is detected up to 0.1 s after the fast rise crossed the limit '
+            '(measured); 0 in exact_sensor'),
+        "recut_force_backoff": Param(0.2, '-',
+            'a re-cut after a hold over which the spin grew (spin_growth) goes to at most this fraction '
+            'of 2 r T_hat instead of force_backoff; 0 = force_backoff',
+            '0.2: the spin sheds at r (2 r T_mean - M) / J + a, and with the whole vehicle on a leaf film'
+            ' a ~ 0.2 m/s^2, so a re-cut to 0.8 x 2 r T_hat worked off 0.8 m/s of spin in ~2 s (measured,'
+            ' rear bogie); on the family it ended the oil and factor-0.3 stick-slip (9.8 s -> 0.2 s); 0 '
+            '(off) in exact_sensor',
+            maximum=1.0),
+        "hold_time": Param(0.2, 's',
+            'hold the backed-off command this long',
+            "0.2 s, two thirds of the 3.5 Hz contact mode's period (the whole-vehicle scenarios); 0.3 s "
+            'in exact_sensor'),
         "spin_growth": Param(0.05, "m/s", "growth of r*omega - v_ref over a hold that means the slip goes on",
                              "a tenth of the growth over 0.3 s of stick-slip at 0.7 of T0 (measured: 0.35 m/s)",
                              positive=True),
@@ -116,37 +128,61 @@ class ObserverPeakSeeking(PerAxleController):
                                     positive=True),
         "recovery_rate": Param(20000.0, "N·m/s", "rate back up to resume_fraction of the slip torque",
                                "chosen on the model"),
-        "resume_fraction": Param(0.95, "-", "fast recovery stops at this fraction of the slip torque",
-                                 "chosen on the model", maximum=1.0),
-        "probe_rate": Param(200.0, "N·m/s", "slow rise above resume_fraction, probing for the peak",
-                            "chosen on the model: one probe slip every ~5 s at 21 kN·m"),
+        "resume_fraction": Param(0.85, '-',
+            'fast recovery stops at this fraction of the slip torque',
+            '0.85: the fast recovery stops short of the limit a slip marked, the probe takes the rest; '
+            '0.95 in exact_sensor',
+            maximum=1.0),
+        "probe_rate": Param(5000.0, 'N·m/s',
+            'slow rise above resume_fraction, probing for the peak',
+            '5000 N·m/s: back to the limit within ~0.4 s of a cut at 13 kN·m (whole-vehicle scenarios); '
+            '200 in exact_sensor'),
         "min_speed": Param(0.0, "m/s", "no slip detection from T_hat while the measured vehicle speed is below "
                            "this", "none needed with exact sensors; a 100-pulse tooth wheel gives less than one edge "
                            "per 10 ms control period below 2 pi r rate / pulses = 2.6 m/s (docs/control.md)"),
-        "dwell_fraction": Param(0.95, "-", "after a slip found while probing, recovery goes up to this fraction "
-                                "of the slip torque", "resume_fraction (no dwell); 0.98 in the whole-vehicle "
-                                "scenarios: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the "
-                                "vehicle's acceleration (docs/control.md)",
-                                maximum=1.0),
-        "dwell_probe_rate": Param(200.0, "N·m/s", "probe rate above dwell_fraction after a slip found while "
-                                  "probing", "probe_rate (no dwell); 15 in the whole-vehicle scenarios: one probe "
-                                  "slip per ~17 s at 13 kN·m (docs/control.md)"),
-        "spin_excess": Param(0.0, "m/s", "also a slip when r*omega - v_ref exceeds its own low-pass (spin_mean_time) "
-                             "by this much; 0 = off", "off with exact sensors; 0.1 m/s in the whole-vehicle "
-                             "scenarios: above the creep's rise on a recovery (0.06 m/s at 12 m/s) and the tracked "
-                             "v_ref's noise (docs/control.md)"),
+        "dwell_fraction": Param(0.98, '-',
+            'after a slip found while probing, recovery goes up to this fraction of the slip torque',
+            "0.98: a probe slip marks the limit to ~1 %, the limit moves ~2 % with the vehicle's "
+            'acceleration (docs/control.md); 0.95 (no dwell) in exact_sensor',
+            maximum=1.0),
+        "dwell_probe_rate": Param(15.0, 'N·m/s',
+            'probe rate above dwell_fraction after a slip found while probing',
+            '15 N·m/s: one probe slip per ~17 s at 13 kN·m (docs/control.md); 200 in exact_sensor'),
+        "spin_excess": Param(0.1, 'm/s',
+            'also a slip when r*omega - v_ref exceeds its own low-pass (spin_mean_time) by this much; 0 ='
+            ' off',
+            "0.1 m/s: above the creep's rise on a recovery (0.06 m/s at 12 m/s) and the tracked v_ref's "
+            'noise (docs/control.md); 0 (off) in exact_sensor'),
         "spin_mean_time": Param(0.5, "s", "time constant of that low-pass", "longer than a recovery (0.15 s), "
                                 "shorter than the vehicle's acceleration's change", positive=True),
-        "filter_time": Param(0.0, "s", "low-pass time constant of d omega/dt; 0 = none",
-                             "none needed with exact sensors"),
+        "filter_time": Param(0.015, 's',
+            'low-pass time constant of d omega/dt; 0 = none',
+            "15 ms against a tooth wheel's edge timing: 10 ms lets its ripple through as slips, 20 ms "
+            "smooths a slip's own drop away (docs/control.md); 0 in exact_sensor"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
+        "low_speed": LOW_SPEED,
+        "low_speed_slip": LOW_SPEED_SLIP,
+        "low_speed_acceleration": LOW_SPEED_ACCELERATION,
+    }
+
+    # every default as it was when the bags in bags/control/ were recorded (base.LEGACY_DEFAULTS): a recorded
+    # mapping without `defaults` re-simulates with these, whatever the registered defaults are
+    DEFAULT_SETS = {
+        LEGACY_DEFAULTS: {"drop_fraction": 0.15, "min_drop": 2000.0, "detection_window": 0.03,
+            "backoff_factor": 0.75, "force_backoff": 1.0, "dwell_backoff": 0.0, "detection_delay": 0.0,
+            "slip_force_ratio": 0.0, "probe_confirm_time": 0.0, "recut_force_backoff": 0.0, "hold_time": 0.3,
+            "spin_growth": 0.05, "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0,
+            "resume_fraction": 0.95, "probe_rate": 200.0, "min_speed": 0.0, "dwell_fraction": 0.95,
+            "dwell_probe_rate": 200.0, "spin_excess": 0.0, "spin_mean_time": 0.5, "filter_time": 0.0,
+            "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
     }
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.filter_time), Derivative(self.settle_filter_time),
                           speed_reference_filter(self.speed_filter_time, self.speed_tracking_time),
-                          LowPass(self.spin_mean_time))
+                          LowPass(self.spin_mean_time),
+                          LowSpeedSlip(self.low_speed, self.low_speed_slip, self.low_speed_acceleration))
 
     def force_estimate(self, m: Measurement, k: int, wheel_acceleration: float) -> float:
         return (m.last_command[k] - self.inertia * wheel_acceleration) / (2.0 * m.wheel_radius[k])
@@ -164,8 +200,9 @@ class ObserverPeakSeeking(PerAxleController):
         return self.spin_excess > 0.0 and not a.holding and excess > self.spin_excess
 
     def _cut(self, a: "_AxleState", m: Measurement, k: int, torque: float, remember: bool = True,
-             by_force: bool = True, recut: bool = False) -> None:
-        held_force = 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0)  # 2 r T_hat at the slip [N·m]
+             by_force: bool = True, recut: bool = False, low: bool = False) -> None:
+        # 2 r T_hat at the slip [N·m]; below low_speed T_hat is a staircase's (low_speed.py): no bound from it
+        held_force = math.inf if low else 2.0 * m.wheel_radius[k] * max(a.recent[-1][1], 0.0)
         if remember:
             # found by a probe on T_hat, the recovery's fast rise that far behind: the limit, closely
             a.found_probing = (a.probing and by_force and m.t - a.probe_since >= self.probe_confirm_time - 1e-9)
@@ -215,7 +252,14 @@ class ObserverPeakSeeking(PerAxleController):
         if demand <= 0.0:
             a.level = None
             return demand
-        if (t >= a.hold_until - 1e-9 and abs(m.vehicle_speed) >= self.min_speed
+        low = a.low.active(m.vehicle_speed)
+        if low:  # a staircase's T_hat says nothing (low_speed.py): the absolute slip speed and the edge rate do
+            low_slip = a.low(t, m.wheel_radius[k] * m.wheel_speed[k], a.spin, a.reference.rate)
+            while len(a.recent) > 1:  # no T_hat peak from below low_speed is kept for the window above it
+                a.recent.popleft()
+        if low and t >= a.hold_until - 1e-9 and not a.holding and low_slip:
+            self._cut(a, m, k, m.last_command[k], by_force=False, low=True)
+        elif (not low and t >= a.hold_until - 1e-9 and abs(m.vehicle_speed) >= self.min_speed
                 and (self.slipped(a.recent, m.wheel_radius[k]) or self.spinning(spin_excess, a))):
             # a slip out of adhesion marks the peak; one while still settling from the last cut does not.
             # Seen only on the spin (a slow onset), it came late: no probe's mark of the limit
@@ -224,7 +268,8 @@ class ObserverPeakSeeking(PerAxleController):
             a.recent.clear()
             a.recent.append((t, -math.inf, m.last_command[k]))  # a new window starts after the slip
         elif a.holding and t >= a.hold_until - 1e-9 and a.spin > a.spin_at_cut + self.spin_growth:
-            self._cut(a, m, k, a.level, remember=False, recut=True)  # the spin, not this torque, kept it slipping
+            # the spin, not this torque, kept it slipping
+            self._cut(a, m, k, a.level, remember=False, recut=True, low=low)
         elif a.holding and t >= a.hold_until - 1e-9 and spin_rate < -self.settle_rate:
             pass  # the spin built up is still being worked off: recovering now would slip again
         elif a.level is not None and t >= a.hold_until - 1e-9:
@@ -239,8 +284,10 @@ class ObserverPeakSeeking(PerAxleController):
 
 
 class _AxleState:
-    def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference, spin_mean: LowPass):
+    def __init__(self, acceleration: Derivative, spin_rate: Derivative, reference, spin_mean: LowPass,
+                 low: LowSpeedSlip):
         self.acceleration, self.spin_rate, self.reference = acceleration, spin_rate, reference
+        self.low = low  #: the low-speed slip test
         self.spin_mean = spin_mean  #: low-pass of the measured slip speed [m/s]
         self.no_reading = False  #: the last wheel speed was no reading (base.no_wheel_reading)
         self.spin = 0.0  #: measured slip speed r*omega - v_ref (v_ref low-passed) [m/s]

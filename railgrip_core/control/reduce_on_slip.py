@@ -42,22 +42,28 @@ accelerates at 2 r (T0 - T01) r / J ~ 2.6 m/s^2 more than in adhesion.  The defa
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
-from .base import (SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
+from .base import (LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
                    no_wheel_reading)
+from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
 
 class ReduceOnSlip(PerAxleController):
     name = "reduce_on_slip"
     PARAMETERS = {
-        "slip_acceleration_threshold": Param(1.5, "m/s^2", "slip when d(r*omega - v_ref)/dt exceeds this",
-                                             "between adhesion (< 0.3) and a slip (~2.6) on the paper's EMU",
-                                             positive=True),
+        "slip_acceleration_threshold": Param(1.0, 'm/s^2',
+            'slip when d(r*omega - v_ref)/dt exceeds this',
+            '1.0 m/s^2 with the 50 ms slip_filter_time: between adhesion (< 0.3) and a slip (~1.5 on a '
+            'wet patch); 1.5 in exact_sensor',
+            positive=True),
         "slip_speed_threshold": Param(0.1, "m/s", "slip when r*omega - v_ref exceeds this plus the ratio term",
                                       "above the creep slip at T0 (0.045 v) below 6.7 m/s", positive=True),
-        "slip_ratio_threshold": Param(0.06, "-", "speed-proportional part of the slip speed threshold",
-                                      "above the creep slip ratio at T0 (0.045) on the paper's EMU"),
+        "slip_ratio_threshold": Param(0.045, '-',
+            'speed-proportional part of the slip speed threshold',
+            '0.045: above the dry creep of 3.3-3.4 % under 16 kN·m (the whole-vehicle scenarios); 0.06 in'
+            ' exact_sensor'),
         "stable_slip_acceleration": Param(0.2, "m/s^2", "release only while d(r*omega - v_ref)/dt is below this",
                                           "a wheel whose spin still grows is not stable (OpenBVE: 'stable "
                                           "interval')", minimum=-1e9),
@@ -71,34 +77,56 @@ class ReduceOnSlip(PerAxleController):
                                     "1.125-2.0; gentler here, see docs/control.md", minimum=1.0),
         "min_fraction": Param(0.025, "-", "the cap never falls below this fraction of the demand",
                               "OpenBVE (0.025)", maximum=1.0),
-        "release_slip_fraction": Param(1.0, "-", "after a detected slip, release only once r*omega - v_ref has "
-                                       "fallen below this fraction of the slip speed threshold (hysteresis)",
-                                       "1 = no hysteresis (OpenBVE); < 1: the spin built up must be worked off "
-                                       "before the contact can re-adhere (docs/model.md)", positive=True,
-                                       maximum=1.0),
-        "release_filter_time": Param(0.0, "s", "low-pass time constant of r*omega - v_ref for the release and "
-                                     "re-cut tests; 0 = none", "none needed with exact sensors; ~0.1 s against tooth-wheel "
-                                     "and radar noise"),
+        "release_slip_fraction": Param(0.5, '-',
+            'after a detected slip, release only once r*omega - v_ref has fallen below this fraction of '
+            'the slip speed threshold (hysteresis)',
+            '0.5: the spin must be worked off before the contact re-adheres (docs/model.md); 1 (no '
+            'hysteresis, OpenBVE) in exact_sensor',
+            positive=True, maximum=1.0),
+        "release_filter_time": Param(0.1, 's',
+            'low-pass time constant of r*omega - v_ref for the release and re-cut tests; 0 = none',
+            '0.1 s against tooth-wheel and radar noise; 0 in exact_sensor'),
         "recut_slip_acceleration": Param(0.0, "m/s^2", "after a detected slip and until its spin is worked off "
                                          "(only with release_slip_fraction < 1), cut again every update_interval "
                                          "while the low-passed slip speed (release_filter_time) rises faster than "
                                          "this", "0: a spin still growing means M is above M* ~ 0.8 of the limit, "
                                          "where a first cut can leave it below the detection (docs/control.md)",
                                          minimum=-1e9),
-        "restore_fraction": Param(0.0, "-", "the first release after a slip's spin is worked off raises the cap "
-                                  "at once to this fraction of the command at which the slip was detected",
-                                  "0 = off (OpenBVE's plain staged release); 0.8 on the wet patch: back near the "
-                                  "limit the slip showed without x1.02 steps up from a deep cut", maximum=1.0),
-        "slip_filter_time": Param(0.0, "s", "low-pass time constant of the slip acceleration; 0 = none",
-                                  "none needed with exact sensors; ~ a few control periods with a tooth wheel"),
+        "restore_fraction": Param(0.8, '-',
+            "the first release after a slip's spin is worked off raises the cap at once to this fraction "
+            'of the command at which the slip was detected',
+            '0.8: back near the limit the slip showed without x1.02 steps up from a deep cut; 0 '
+            "(OpenBVE's plain staged release) in exact_sensor",
+            maximum=1.0),
+        "slip_filter_time": Param(0.05, 's',
+            'low-pass time constant of the slip acceleration; 0 = none',
+            "50 ms: a tooth wheel's edge timing at 26 ms per pulse at 1 m/s; 0 in exact_sensor"),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
+        "low_speed": replace(LOW_SPEED, default=0.0, source=(
+            "off: with the tracked v_ref and the 50 ms slip_filter_time the law's own detection starts from rest "
+            "(family: 82.8 % / 0.58 s from rest on wet); 5 m/s cut the far-above demands rolling at 4 m/s to "
+            "25-29 % against 62-75 % (docs/control.md)")),
+        "low_speed_slip": LOW_SPEED_SLIP,
+        "low_speed_acceleration": LOW_SPEED_ACCELERATION,
+    }
+
+    # every default as it was when the bags in bags/control/ were recorded (base.LEGACY_DEFAULTS): a recorded
+    # mapping without `defaults` re-simulates with these, whatever the registered defaults are
+    DEFAULT_SETS = {
+        LEGACY_DEFAULTS: {"slip_acceleration_threshold": 1.5, "slip_speed_threshold": 0.1,
+            "slip_ratio_threshold": 0.06, "stable_slip_acceleration": 0.2, "update_interval": 0.05,
+            "reduction_factor": 0.8, "release_interval": 0.3, "release_multiplier": 1.02, "min_fraction": 0.025,
+            "release_slip_fraction": 1.0, "release_filter_time": 0.0, "recut_slip_acceleration": 0.0,
+            "restore_fraction": 0.0, "slip_filter_time": 0.0, "speed_filter_time": 0.0, "speed_tracking_time": 0.0,
+            "low_speed": 0.0},
     }
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.slip_filter_time),
                           speed_reference_filter(self.speed_filter_time, self.speed_tracking_time),
-                          LowPass(self.release_filter_time))
+                          LowPass(self.release_filter_time),
+                          LowSpeedSlip(self.low_speed, self.low_speed_slip, self.low_speed_acceleration))
 
     def slip_speed_limit(self, m: Measurement) -> float:
         """The slip speed threshold at the measured vehicle speed [m/s]."""
@@ -126,7 +154,14 @@ class ReduceOnSlip(PerAxleController):
         a.no_reading = no_wheel_reading(m, k)
         slip_rate = a.slip_rate(t, v_s)
         v_s_filtered = a.release_speed(t, v_s)
-        if self.slipping(m, k, v_s, slip_rate):
+        if a.low.active(m.vehicle_speed):
+            # below the speed of one tooth-wheel edge per period: a rate between samples is a staircase's
+            # (low_speed.py); the absolute slip speed and the rate between edges instead
+            slipping = a.low(t, m.wheel_radius[k] * m.wheel_speed[k], v_s, a.reference.rate)
+            slip_rate = a.low.rate.value - a.reference.rate
+        else:
+            slipping = self.slipping(m, k, v_s, slip_rate)
+        if slipping:
             if not a.latched:  # a new slip: remember the command it happened at
                 a.latched, a.slip_command = True, m.last_command[k]
             if a.cap is None or t - a.last_cut >= self.update_interval - 1e-9 * self.update_interval:
@@ -153,8 +188,9 @@ class ReduceOnSlip(PerAxleController):
 
 
 class _AxleState:
-    def __init__(self, slip_rate: Derivative, reference, release_speed: LowPass):
+    def __init__(self, slip_rate: Derivative, reference, release_speed: LowPass, low: LowSpeedSlip):
         self.slip_rate, self.reference, self.release_speed = slip_rate, reference, release_speed
+        self.low = low  #: the low-speed slip test
         self.no_reading = False  #: the last wheel speed was no reading (base.no_wheel_reading)
         self.cap: float | None = None  #: torque cap [N·m]; None = released (the demand passes)
         self.latched = False  #: a slip was detected and its spin is not yet worked off
