@@ -175,3 +175,14 @@ def test_run_arrays_around_a_controller_equals_simulate_bit_for_bit(ros_env, rai
     differ = [f"axle {k} {f}" for k in (1, 2) for f in fields
               if _bits(getattr(run.axle(k), f)) != _bits(getattr(batch.axle(k), f))]
     assert not differ, f"live lock-step on the arrays != batch closed loop: {differ}"
+
+
+def test_arrays_of_a_single_axle_scenario_are_refused_by_run_and_drive(railgrip):
+    paper = REPO / "config" / "scenarios" / "paper_emu.yaml"
+    r = railgrip("run", paper, "--out", "/nonexistent/never.mcap", "--arrays", timeout=60)
+    assert r.returncode == 2 and "--arrays needs a vehicle scenario" in r.stderr, r.stderr
+    r = railgrip("drive", paper, "--arrays", timeout=60)
+    assert r.returncode == 2 and "--arrays" in r.stderr and "is not" in r.stderr, r.stderr
+    wet = REPO / "config" / "scenarios" / "emu_full_wet_patch.yaml"
+    r = railgrip("drive", wet, "--arrays", "--topic", "traction_demand", timeout=60)
+    assert r.returncode == 2 and "takes no --topic" in r.stderr, r.stderr
