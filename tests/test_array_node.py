@@ -186,3 +186,33 @@ def test_arrays_of_a_single_axle_scenario_are_refused_by_run_and_drive(railgrip)
     wet = REPO / "config" / "scenarios" / "emu_full_wet_patch.yaml"
     r = railgrip("drive", wet, "--arrays", "--topic", "traction_demand", timeout=60)
     assert r.returncode == 2 and "takes no --topic" in r.stderr, r.stderr
+
+
+def test_free_running_the_latest_command_of_an_axle_wins_whichever_topic_it_came_on(ros_node, start_railgrip,
+                                                                                     tmp_path):
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from railgrip_ros.conversions import COMMAND_QOS
+    path = _scenario(tmp_path, VEHICLE)
+    ns = "a_free_running"
+    for k in (1, 2):
+        ros_node.clear(f"/{ns}/axle_{k}/applied_torque")
+        ros_node.collect(f"/{ns}/axle_{k}/applied_torque", "std_msgs/msg/Float64")
+    commands = ros_node.publisher(Float64MultiArray, f"/{ns}/commands", COMMAND_QOS)
+    second = ros_node.publisher(Float64, f"/{ns}/axle_2/torque_cmd", COMMAND_QOS)
+    proc = start_railgrip("sim", "--params", PARAMS, "--ros-args", "-r", f"__ns:=/{ns}", "-p", "command_timeout:=0.0",
+                          "-p", "publish_rate:=100.0", "-p", f"vehicle_file:={path}")
+    wait_for(lambda: commands.get_subscription_count() > 0 and second.get_subscription_count() > 0,
+             "the sim's command subscriptions", proc=proc)
+    commands.publish(Float64MultiArray(data=[1500.0, 4500.0]))
+    one, two = f"/{ns}/axle_1/applied_torque", f"/{ns}/axle_2/applied_torque"
+    ros_node.wait_seen(one, lambda v: v == 1500.0, "axle_1/applied_torque = 1500 from the array", proc=proc)
+    at = ros_node.wait_seen(two, lambda v: v == 4500.0, "axle_2/applied_torque = 4500 from the array", proc=proc)
+    second.publish(Float64(data=700.0))  # then axle 2's own topic: it wins on axle 2, axle 1 keeps the array's
+    ros_node.wait_seen(two, lambda v: v == 700.0, "axle_2/applied_torque = 700 from torque_cmd", after=at, proc=proc)
+    commands.publish(Float64MultiArray(data=[2000.0, float("inf")]))  # refused whole: both axles hold
+    commands.publish(Float64MultiArray(data=[2500.0, 3500.0]))
+    ros_node.wait_seen(one, lambda v: v == 2500.0, "axle_1/applied_torque = 2500 from the next array", proc=proc)
+    ros_node.wait_seen(two, lambda v: v == 3500.0, "axle_2/applied_torque = 3500 from the next array", proc=proc)
+    assert 2000.0 not in ros_node.values(one), "a refused array applies to no axle"
+    assert "commands refused: `data[1]` = inf is not a finite number" in output(proc)
