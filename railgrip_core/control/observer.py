@@ -46,10 +46,11 @@ Peak seeking, per axle:
     command = min(demand, that), >= 0 in traction (a demand <= 0 passes through unchanged).
 
 v_ref is low-passed with speed_filter_time (or tracked, speed_tracking_time) before it enters r*omega - v_ref.
-Until the first slip the law passes the demand (it has no peak to remember yet).  The defaults are the law of
-the exact-sensor study (no dwell, every new term off); the whole-vehicle scenarios set the dwelling ones
-(config/scenarios/control/emu_*_observer.yaml).  The parameters are chosen on railgrip's model
-(docs/control.md), not taken from a source.
+Until the first slip the law passes the demand (it has no peak to remember yet).  Below low_speed the slip
+test is the shared low-speed one (low_speed.py) and a slip cuts to backoff_factor x the command.  The registered
+defaults are the whole-vehicle settings with the dwell and the low-speed start (the benchmark family's,
+docs/control.md); the named set `exact_sensor` is the law of the exact-sensor study (no dwell, every extra term
+off).  The parameters are chosen on railgrip's model (docs/control.md), not taken from a source.
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ Law, per axle, at each control instant t (a_s, v_s from the measurements only):
              cap is gone once it reaches the demand;
     command = min(demand, cap), >= 0 in traction (a demand <= 0 passes through unchanged).
 
-Optional, off by default (release_slip_fraction = 1, restore_fraction = 0), for a contact that re-adheres only
-below M* and once its spin is worked off (docs/model.md):
+On by default, off in the `exact_sensor` set (release_slip_fraction = 1, restore_fraction = 0), for a contact
+that re-adheres only below M* and once its spin is worked off (docs/model.md):
 
     hysteresis: a detected slip lasts until v_f <= release_slip_fraction * (slip_speed_threshold +
                 slip_ratio_threshold*v_ref), v_f = v_s low-passed with release_filter_time; no release before;
@@ -37,6 +37,7 @@ demand above the limit at once (docs/control.md has the preset runs measured).  
 Detection thresholds: in adhesion the slip speed is the creep alpha*V*T (4.5 % of v at T0 = 22 kN for the
 paper's EMU) and changes slowly; a frictional slip releases the wheel (T drops from T0 to T01), which then
 accelerates at 2 r (T0 - T01) r / J ~ 2.6 m/s^2 more than in adhesion.  The defaults sit between the two.
+Below low_speed (off by default) the slip test is the shared low-speed one (low_speed.py).
 """
 
 from __future__ import annotations

@@ -17,11 +17,13 @@ M - kp*e, so the law takes over without a jump when the slip speed reaches the s
 
 Where the set point sits: in adhesion railgrip's contact creeps at v_s = alpha*V*T (V = r*omega + v, eq. (7c)
 with T' = 0), so the slip ratio v_s/v = 2 alpha T / (1 - alpha T) is a force: 4.50 % at T0 = 22 kN for the
-paper's EMU (alpha = 1e-6 1/N).  A ratio of 4.2 % asks for T ~ 0.93 T0.  A set point is therefore the
+paper's EMU (alpha = 1e-6 1/N).  A ratio of 4.2 % (`exact_sensor`) asks for T ~ 0.93 T0 there; the default
+2.5 % asks for 0.95 T0 on the wet patch (T0 = 13.2 kN) and ~12 kN on dry rail.  A set point is therefore the
 adhesion it may use: on good rail it leaves the rest unused (the cost the literature names), and on a patch
 whose peak lies below the set point the contact stick-slips at the set point (docs/control.md).  The gains are
 tuned here on the paper's EMU (loop gain dv_s/dM ~ alpha V / (2r(1 + J/(m r^2))) ~ 1e-6 V per N·m, contact
-mode 3.5 Hz): they are not from a source.
+mode 3.5 Hz): they are not from a source.  Below low_speed the integral moves only when a new tooth-wheel
+edge is read (low_speed.py).
 """
 
 from __future__ import annotations
