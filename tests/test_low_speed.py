@@ -119,3 +119,33 @@ def test_a_recorded_mapping_without_a_set_is_the_legacy_one_and_a_recording_name
     assert as_recorded({"type": "slip_speed", "defaults": CURRENT_DEFAULTS})["defaults"] == CURRENT_DEFAULTS
     assert to_record({"type": "slip_speed"}) == {"type": "slip_speed", "defaults": CURRENT_DEFAULTS}
     assert as_recorded(to_record({"type": "slip_speed"}))["defaults"] == CURRENT_DEFAULTS
+
+
+def test_a_batch_bag_names_the_set_it_ran_with_and_re_simulates_by_its_controller(tmp_path):
+    """`railgrip simulate --out` records `defaults: family` for a scenario that gives none, so the bag
+    re-simulates by its controller with the registered defaults (not with `exact_sensor`, the set of recorded
+    mappings without a name) bit for bit."""
+    import subprocess
+
+    import yaml
+
+    from conftest import REPO, railgrip_cmd
+    from railgrip_core.testing import assert_matches_resimulation, load_run
+
+    scenario = {
+        "parameters": str(PARAMS), "duration": 1.5, "publish_rate": 200.0,
+        "initial_state": {"vehicle_speed": 3.0, "wheel_speed": 3.0 / R},
+        "vehicle": {"axles": [{"position": 0.0}]},
+        "track": [{"from": 2.0, "to": 100.0, "factor": 0.5}],
+        "sensors": {"pulses_per_rev": 100, "speed_noise": 0.01, "seed": 5},
+        "torque": [[0.0, 0.0], [0.3, 14000.0], [9.0, 14000.0]],
+        "controller": {"type": "observer", "rate": 100.0},
+    }
+    path, bag = tmp_path / "s.yaml", tmp_path / "s.mcap"
+    path.write_text(yaml.safe_dump(scenario))
+    done = subprocess.run(railgrip_cmd("simulate", path, "--out", bag), capture_output=True, text=True,
+                          timeout=300, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    run = load_run(bag)
+    assert run.provenance["controller"] == {"type": "observer", "rate": 100.0, "defaults": CURRENT_DEFAULTS}
+    assert assert_matches_resimulation(run, input="scenario") == "scenario"
