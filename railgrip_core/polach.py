@@ -334,6 +334,22 @@ class Polach(ContactLaw):
         return polach_vehicle_step(vehicle, state, torques, grips, dt, load_transfer,
                                    self.for_axles(vehicle.n_axles), self.min_speed)
 
+    def stick_constants(self, vehicle, dt: float):
+        """No closed form (`stick_step` is the base's None); these are the compiled loop's `axles` (N, 7) and
+        `body` rows (`polach_loop`): per axle (r [m], J [kg·m²], M_opr [N·m], B [s/m], k_A, k_S, kappa [N]),
+        the body (M_v [kg], Davis A [N], B [N·s/m], C [N·s²/m²], dt [s], v_min [m/s])."""
+        axles = [(a.params.wheel_radius, a.params.inertia, a.params.resistance_torque, c.friction_decay,
+                  c.adhesion_reduction, c.slip_reduction, c.kappa)
+                 for a, c in zip(vehicle.axles, self.for_axles(vehicle.n_axles))]
+        return axles, (vehicle.body_mass, *vehicle.resistance_coefficients, dt, self.min_speed)
+
+    def compiled(self):
+        """(polach_loop.run_polach, None) compiled by numba, or None without numba.  No compiled slipping step:
+        the loop takes every step but those near a track edge, which `vehicle_step` takes in Python."""
+        from . import polach_loop
+        loop = polach_loop.compiled()
+        return None if loop is None else (loop, None)
+
     def regrip(self, force: float, grip: Sequence[float], beta: float) -> tuple[float, float, int]:
         """No force state: nothing happens at once; the next step evaluates F at the new grip."""
         return force, 0.0, 0
