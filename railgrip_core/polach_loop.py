@@ -47,10 +47,13 @@ def _build() -> dict:
             except ImportError:
                 return _COMPILED
             jit = numba.njit(cache=True, nogil=True)
+            # the scalar leaves inlined by numba (~10 % faster); inlining the stages too compiles for minutes
+            inline = numba.njit(cache=True, nogil=True, inline="always")
             # the helpers first: the compiled callers resolve them through this module's globals
-            for name in ("creep_force_rates", "falling", "_coulomb", "_rates", "_stage_newton", "_wheel_root",
-                         "_body_residual", "_stage_bracketed", "_stage", "_shares", "_solve_with_load",
-                         "_resistance", "polach_step"):
+            for name in ("creep_force_rates", "falling", "_coulomb", "_resistance"):
+                globals()[name] = inline(globals()[name])
+            for name in ("_rates", "_shares", "_stage_newton", "_wheel_root", "_body_residual", "_stage_bracketed",
+                         "_stage", "_solve_with_load", "polach_step"):
                 globals()[name] = jit(globals()[name])
             _COMPILED = {"run_polach": jit(run_polach), "polach_step": globals()["polach_step"]}
     return _COMPILED

@@ -107,8 +107,6 @@ def test_the_compiled_step_takes_the_bracketing_solve_as_the_reference(monkeypat
     """Near rest with long steps (1 ms), one wheel braked, one turning, one driven hard, load transfer: Newton
     cycles and the nested bisection solves the stages (tests/test_polach_step.py).  The compiled step
     (`polach_loop.polach_step`) gives the reference's bits step after step."""
-    import dataclasses
-
     from railgrip_core import polach_loop
     from railgrip_core.params import load_params_file
     from railgrip_core.polach import Polach, polach_constants
