@@ -36,6 +36,8 @@ def parse_args(argv):
                         help="a controller parameter for every CONTROLLER given (repeatable; YAML value)")
     parser.add_argument("--cases", metavar="WORDS", help="only the cases whose name contains one of these "
                         "comma-separated words")
+    parser.add_argument("--contact", metavar="MODEL|FILE", help="run every case under this contact law: a name "
+                        "without constants (lewandowski) or a YAML file with a `contact:` key (a scenario qualifies)")
     parser.add_argument("--out", metavar="DIR", help="write DIR/rows.csv, DIR/table.md and DIR/utilisation.png")
     parser.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
     parser.add_argument("--scheduler", metavar="ADDR", help="an existing Dask scheduler, e.g. tcp://HOST:8786")
@@ -65,6 +67,19 @@ def controller_docs(names, params) -> dict[str, dict]:
                                 f"(known: {', '.join(['rate', *cls.PARAMETERS])})")
         docs[name] = {"type": name, **extra}
     return docs
+
+
+def contact_block(value: str | None):
+    """--contact: None, a law's name, or the `contact:` block of a YAML file."""
+    if value is None or not value.endswith((".yaml", ".yml")):
+        return value
+    try:
+        doc = yaml.safe_load(Path(value).read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise RailgripError(f"--contact {value}: cannot be read ({err})") from None
+    if not isinstance(doc, dict) or doc.get("contact") is None:
+        raise RailgripError(f"--contact {value}: has no `contact:` key")
+    return doc["contact"]
 
 
 def run(cases, docs, args) -> list[BenchRow]:
@@ -113,7 +128,7 @@ def main(argv=None) -> int:
     try:
         from ..sweep.family import load_family
         docs = controller_docs(args.controllers, args.param)
-        family = load_family(args.family)
+        family = load_family(args.family, contact_block(args.contact))
         cases = family.cases
         if args.cases:
             words = [w for w in args.cases.split(",") if w]

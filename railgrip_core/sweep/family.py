@@ -42,8 +42,8 @@ from ..params import load_params_file
 from ..scenario import Scenario, scenario_from_doc
 from .spec import SweepError, read_yaml
 
-_KEYS = ("parameters", "duration", "physics_rate", "publish_rate", "drive", "seed", "vehicles", "starts",
-         "conditions", "demands", "base", "groups")
+_KEYS = ("parameters", "duration", "physics_rate", "publish_rate", "drive", "contact", "seed", "vehicles",
+         "starts", "conditions", "demands", "base", "groups")
 AXES = ("vehicle", "start", "condition", "patch", "demand", "load_transfer", "pulses_per_rev", "speed_noise",
         "controller_rate")
 _NAMED = {"vehicle": "vehicles", "start": "starts", "condition": "conditions", "demand": "demands"}
@@ -80,9 +80,13 @@ class Family:
     cases: tuple[BenchCase, ...]
 
 
-def load_family(path: str | Path) -> Family:
+def load_family(path: str | Path, contact: Any = None) -> Family:
+    """The family of a spec file; `contact` (a scenario's `contact:` block) runs every case under that contact
+    law instead of the file's `contact` (none: the default law)."""
     path = Path(path)
     doc, _ = read_yaml(path, FamilyError)
+    if contact is not None and isinstance(doc, Mapping):
+        doc = {**doc, "contact": contact}
     return family_from_doc(doc, path.parent, str(path))
 
 
@@ -187,6 +191,8 @@ def _case(index: int, axes: dict, base: dict, doc: Mapping, base_dir: Path, src:
     }
     if "drive" in doc:
         out["drive"] = dict(doc["drive"])
+    if doc.get("contact") is not None:  # the contact law of every case (scenario key `contact`)
+        out["contact"] = copy.deepcopy(doc["contact"])
     name = "-".join(f"{axes[a]}" if a in _NAMED else f"{a}={axes[a]}" for a in AXES if axes[a] != base[a]) or "base"
     where = f"{src} case {index} ({name})"
     try:
