@@ -31,7 +31,9 @@ class ContactLaw:
        `ModelParams`, declared once (pvlib's `_IAM_MODEL_PARAMS`); `mutable` lists those a run may change while
        it goes (a wet patch).  `check_constants` refuses a mapping that lacks one, naming it.  `block_keys` are
        the keys the scenario's `contact:` block may hold besides `model` (constants given there, not in the
-       parameter file); `configure(block, source)` checks them and returns the law to use.
+       parameter file); `configure(block, source)` checks them and returns the law to use.  `derived` are those
+       of `parameters` the law fills in itself (`prepare`, rule 7): a parameter file need not give them, and the
+       paper's grip constants outside `parameters` may be absent under the law (params.GRIP_FIELDS).
     2. Implement `grip(params)`: the per-axle tuple of forces [N] the step works with at the axle's static load.
        The track replaces or scales it per segment and load transfer multiplies it by Q_i/Q; its first entry is
        the force the law can transmit at most (the "adhesion force" of the `adhesion_force` topic).
@@ -57,6 +59,7 @@ class ContactLaw:
 
     name: str = ""
     parameters: tuple[str, ...] = ()
+    derived: tuple[str, ...] = ()
     mutable: frozenset[str] = frozenset()
     block_keys: tuple[str, ...] = ()
 
@@ -83,10 +86,15 @@ class ContactLaw:
                                                               f"file: {', '.join(self.parameters)})")
         return self
 
+    def required_parameters(self) -> tuple[str, ...]:
+        """The ModelParams fields a parameter file must give under this law: `parameters` less `derived`."""
+        return tuple(k for k in self.parameters if k not in self.derived)
+
     def check_constants(self, values: Mapping[str, Any], source: str | None = None) -> None:
-        """Raise ParameterError naming the first of the law's grip constants missing from `values`."""
+        """Raise ParameterError naming the first of the law's grip constants missing from `values` (absent or
+        None)."""
         for key in self.parameters:
-            if key not in values:
+            if values.get(key) is None:
                 raise ParameterError(key, None, f"is missing (the `{self.name}` contact law needs it)", source)
 
     def grip(self, params) -> tuple[float, ...]:
@@ -157,6 +165,21 @@ def contact_from_mapping(block: Any, source: str) -> ContactLaw | None:
     except ParameterError as err:
         raise ScenarioError(source, "contact.model", f"{err.reason}, got {err.value!r}") from None
     return law.configure(block, source)
+
+
+def model_of(doc: Mapping[str, Any]) -> str | None:
+    """The name of the contact law a scenario document asks for (its `contact`, else an axle's own block), or
+    None for the default; known names only, so that the parameter file is read for the right law before the
+    blocks are parsed (`contact_for_vehicle` names any error in them)."""
+    blocks = [doc.get("contact")]
+    vehicle = doc.get("vehicle")
+    if isinstance(vehicle, Mapping) and isinstance(vehicle.get("axles"), list):
+        blocks += [row.get("contact") for row in vehicle["axles"] if isinstance(row, Mapping)]
+    for block in blocks:
+        name = block if isinstance(block, str) else block.get("model") if isinstance(block, Mapping) else None
+        if name in _LAWS:
+            return name
+    return None
 
 
 def known_laws() -> tuple[str, ...]:

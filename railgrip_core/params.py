@@ -24,20 +24,24 @@ from .parsing import as_float, checked_mapping  # noqa: F401  (checked_mapping: 
 NODE_NAME = "railgrip_sim"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ModelParams:
-    """Parameters of the elementary vehicle and its dynamic grip model (all SI)."""
+    """Parameters of the elementary vehicle and its dynamic grip model (all SI).
+
+    The grip constants (`GRIP_FIELDS`) belong to the contact law that reads them: None where the law of the run
+    does not (`params_from_mapping(..., law=...)` requires those the law needs, `contact.ContactLaw.parameters`).
+    """
 
     mass: float  #: m, vehicle mass reduced to one drive axle [kg]
     inertia: float  #: J, wheelset + drive inertia reduced to the axle [kg·m²]
     wheel_radius: float  #: r [m]
     gear_ratio: float  #: z_p, motor-to-axle gear ratio [-] (only for motor-side figures such as M0)
     wheel_load: float  #: Q, wheel load on the rail [N] (for mu = T/Q)
-    adhesion_force: float  #: T0, greatest grip force per wheel [N]
-    sliding_force: float  #: T01 <= T0, grip force at full slide per wheel [N]
-    friction_decay_velocity: float  #: v0s, decay constant of phi [m/s]
-    creep_alpha: float  #: alpha, creep constant [1/N]
-    creep_beta: float  #: beta, contact compliance [m/N]
+    adhesion_force: float | None = None  #: T0, greatest grip force per wheel [N]
+    sliding_force: float | None = None  #: T01 <= T0, grip force at full slide per wheel [N]
+    friction_decay_velocity: float | None = None  #: v0s, decay constant of phi [m/s]
+    creep_alpha: float | None = None  #: alpha, creep constant [1/N]
+    creep_beta: float | None = None  #: beta, contact compliance [m/N]
     resistance_force: float  #: F_opr, constant motion resistance of the vehicle [N] (Davis A)
     resistance_torque: float  #: M_opr, rolling resistance torque of the wheelset [N·m]
     resistance_force_per_speed: float = 0.0  #: Davis B [N·s/m]; 0 = not modelled
@@ -58,6 +62,11 @@ class ModelParams:
 
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(ModelParams))
+#: the paper's grip constants: required by the contact law that reads them (`lewandowski`, the default), not
+#: by one that does not (`polach` reads none of them from the file: it derives T0, T01 from mu0, A and Q)
+GRIP_FIELDS: tuple[str, ...] = ("adhesion_force", "sliding_force", "friction_decay_velocity", "creep_alpha",
+                                "creep_beta")
+#: required whatever the contact law
 REQUIRED_FIELDS: tuple[str, ...] = tuple(
     f.name for f in fields(ModelParams) if f.default is dataclasses.MISSING
 )
@@ -94,17 +103,19 @@ def validate(p: ModelParams) -> None:
     """Raise ParameterError naming the first field that is not finite or out of its range."""
     for name in FIELD_NAMES:
         value = getattr(p, name)
+        if value is None and name in GRIP_FIELDS:
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(name, value, "must be a number")
         if not math.isfinite(value):
             raise ParameterError(name, value, "must be finite")
     for name in _POSITIVE:
-        if getattr(p, name) <= 0.0:
+        if getattr(p, name) is not None and getattr(p, name) <= 0.0:
             raise ParameterError(name, getattr(p, name), "must be > 0")
     for name in _NON_NEGATIVE:
-        if getattr(p, name) < 0.0:
+        if getattr(p, name) is not None and getattr(p, name) < 0.0:
             raise ParameterError(name, getattr(p, name), "must be >= 0")
-    if p.sliding_force > p.adhesion_force:
+    if p.sliding_force is not None and p.adhesion_force is not None and p.sliding_force > p.adhesion_force:
         raise ParameterError("sliding_force", p.sliding_force,
                              f"must not exceed adhesion_force ({p.adhesion_force!r}); equal forces are Coulomb friction")
 
@@ -202,8 +213,11 @@ def ros_parameters(doc: Any, source: str) -> dict[str, Any]:
     return merged
 
 
-def params_from_mapping(values: Mapping[str, Any], source: str | None = None) -> ModelParams:
-    """ModelParams from a flat mapping; unknown keys, missing keys and non-numbers are named errors."""
+def params_from_mapping(values: Mapping[str, Any], source: str | None = None, law: Any = None) -> ModelParams:
+    """ModelParams from a flat mapping; unknown keys, missing keys and non-numbers are named errors.
+
+    `law` is the contact law of the run (a name or a contact.ContactLaw; None: `lewandowski`): the grip
+    constants it reads are required, naming the law; those it does not read may be absent (None)."""
     unknown = sorted(set(values) - set(FIELD_NAMES) - NODE_SETTINGS)
     if unknown:
         raise ParameterError(unknown[0], values[unknown[0]], "is not a railgrip parameter", source)
@@ -217,6 +231,12 @@ def params_from_mapping(values: Mapping[str, Any], source: str | None = None) ->
     missing = [name for name in REQUIRED_FIELDS if name not in chosen]
     if missing:
         raise ParameterError(missing[0], None, "is missing", source)
+    from .contact import contact_law
+    contact = contact_law(law)
+    missing = [name for name in contact.required_parameters() if name not in chosen]
+    if missing:
+        reason = "is missing" if law is None else f"is missing (the `{contact.name}` contact law needs it)"
+        raise ParameterError(missing[0], None, reason, source)
     numbers = {name: as_float(name, chosen[name], source) for name in FIELD_NAMES if name in chosen}
     try:
         return ModelParams(**numbers)
@@ -224,8 +244,9 @@ def params_from_mapping(values: Mapping[str, Any], source: str | None = None) ->
         raise ParameterError(err.field, err.value, err.reason, source) from None
 
 
-def load_params_file(path: str | Path, overrides: Mapping[str, Any] | None = None) -> ModelParams:
-    """Read a ROS 2 parameter file (the node's format) into ModelParams, with optional overrides."""
+def load_params_file(path: str | Path, overrides: Mapping[str, Any] | None = None, law: Any = None) -> ModelParams:
+    """Read a ROS 2 parameter file (the node's format) into ModelParams, with optional overrides; `law` as for
+    `params_from_mapping`."""
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
@@ -236,5 +257,5 @@ def load_params_file(path: str | Path, overrides: Mapping[str, Any] | None = Non
     values = ros_parameters(doc, str(path))
     if overrides:
         values = {**values, **overrides}
-    return params_from_mapping(values, str(path))
+    return params_from_mapping(values, str(path), law)
 

@@ -255,6 +255,7 @@ class Polach(ContactLaw):
 
     name = "polach"
     parameters = ("wheel_load", "adhesion_force", "sliding_force")
+    derived = ("adhesion_force", "sliding_force")  # mu0 Q and A mu0 Q (`prepare`)
     mutable: frozenset[str] = frozenset({"adhesion_force", "sliding_force"})
 
     def __init__(self, constants: "PolachConstants | Sequence[PolachConstants] | None" = None,

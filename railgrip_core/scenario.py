@@ -21,8 +21,9 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from .contact import contact_law, model_of
 from .errors import ParameterError, ScenarioError
-from .params import ModelParams, load_params_file
+from .params import GRIP_FIELDS, ModelParams, load_params_file
 from .parsing import as_float
 from .profiles import TorqueProfile
 from .solver import REST, Samples, Simulator, State, check_state
@@ -120,10 +121,12 @@ def scenario_from_doc(doc: Any, base_dir: str | Path, source: str = "<memory>",
     if not isinstance(doc.get("overrides") or {}, Mapping):
         raise ScenarioError(src, "overrides", f"must be a mapping, got {doc['overrides']!r}")
     overrides.update(set_values or {})
+    law = model_of(doc)  # the paper's grip constants are required only under a law that reads them
     try:
-        params = load_params_file(params_path, overrides)
+        params = load_params_file(params_path, overrides, law)
     except ParameterError as err:
         raise ScenarioError(src, f"parameters ({params_path.name})", str(err)) from None
+    ignored = ignored_grip_constants(law, params)
 
     def number(key: str, default: float | None = None) -> float:
         if key not in doc:
@@ -144,6 +147,9 @@ def scenario_from_doc(doc: Any, base_dir: str | Path, source: str = "<memory>",
     except ValueError as err:
         raise ScenarioError(src, "physics_rate/publish_rate", str(err)) from None
     duration, notes = _whole_periods(src, duration, publish_rate)
+    if ignored:
+        notes = (*notes, f"{src}: parameters ({params_path.name}): {', '.join(ignored)} not used by the `{law}` "
+                         f"contact law (ignored)")
 
     torque_rows = doc["torque"] if "torque" in doc else doc["torque_per_axle"][0] if isinstance(doc["torque_per_axle"], list) and doc["torque_per_axle"] else None
     try:
@@ -154,13 +160,28 @@ def scenario_from_doc(doc: Any, base_dir: str | Path, source: str = "<memory>",
     init = doc.get("initial_state") or {}
     if not isinstance(init, Mapping) or set(init) - set(State._fields):
         raise ScenarioError(src, "initial_state", f"must be a mapping of {', '.join(State._fields)}, got {init!r}")
-    try:
-        state = check_state(State(*(as_float(k, init.get(k, 0.0)) for k in State._fields)), params)
-    except (ValueError, ParameterError) as err:
-        raise ScenarioError(src, "initial_state", str(err)) from None
+
+    def checked_state(p: ModelParams) -> State:
+        try:
+            return check_state(State(*(as_float(k, init.get(k, 0.0)) for k in State._fields)), p)
+        except (ValueError, ParameterError) as err:
+            raise ScenarioError(src, "initial_state", str(err)) from None
+
+    # |T| <= T0: a law that derives T0 (polach: mu0 Q) has it in the leading axle's prepared parameters
+    state = checked_state(params) if params.adhesion_force is not None else None
     parts = _vehicle_parts(doc, params, src, publish_rate) if VEHICLE_KEYS & set(doc) else {}
+    if state is None:
+        state = checked_state(parts["vehicle"].axles[0].params)
     return Scenario(params, torque, duration, physics_rate, publish_rate, state, src, str(params_path), dict(doc),
                     notes, **parts)
+
+
+def ignored_grip_constants(law: str | None, params: ModelParams) -> list[str]:
+    """The paper's grip constants the parameter file gives that the contact law does not read from it."""
+    if law is None:
+        return []
+    needed = contact_law(law).required_parameters()
+    return [k for k in GRIP_FIELDS if getattr(params, k) is not None and k not in needed]
 
 
 # Keys other modules add to a scenario (the anti-slip controller); they register here to be accepted.

@@ -52,7 +52,7 @@ from .stopping import install, no_bag_line
 def params_document(scenario: Scenario, bag: str, *, fast: bool, scenario_file: str,
                     realtime_priority: int = 0, overwrite: bool = False) -> dict:
     """The sim's params file for a scenario run."""
-    values: dict[str, object] = {k: float(v) for k, v in scenario.params.as_dict().items()}
+    values: dict[str, object] = {k: float(v) for k, v in scenario.params.as_dict().items() if v is not None}
     init = scenario.initial_state
     values.update({
         "physics_rate": float(scenario.physics_rate), "publish_rate": float(scenario.publish_rate),
