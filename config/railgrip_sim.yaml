@@ -20,4 +20,5 @@ railgrip_sim:
     wait_for_command: false        # hold sim time 0 until the first torque_cmd
     scenario_file: ""              # provenance only: the scenario this run follows
     vehicle_file: ""               # YAML with vehicle/drive/track/sensors (a scenario qualifies): the whole vehicle; "" = one axle (read-only)
+    contact: ""                    # the single axle's contact law: a scenario `contact:` block as YAML, e.g. "{model: polach, preset: wet, contact_stiffness: 2.08575e13, semi_axes: [0.006, 0.006]}"; "" = lewandowski (read-only)
     realtime_priority: 0           # SCHED_FIFO priority of the loop thread, 1-99 (needs CAP_SYS_NICE); 0 = normal

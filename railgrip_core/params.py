@@ -183,6 +183,9 @@ NODE_SETTING_TABLE: dict[str, tuple[object, str, str, bool, tuple[float, float] 
     "vehicle_file": ("", "-", "YAML with the scenario keys vehicle, drive, track, sensors, contact (a scenario file "
                      "qualifies; other keys ignored): simulate that whole vehicle, one torque_cmd per axle "
                      "(axle_<k>/torque_cmd for N > 1) and the vehicle topics; '' = the single axle", True, None),
+    "contact": ("", "-", "the contact law of the single axle (vehicle_file unset; a vehicle file has its own "
+                "`contact` key): a scenario `contact:` block in YAML flow form, e.g. {model: polach, preset: wet, "
+                "contact_stiffness: 2.08575e13, semi_axes: [0.006, 0.006]}; '' = lewandowski, the paper's", True, None),
     "realtime_priority": (0, "-", "SCHED_FIFO priority of the loop thread, the node's other threads one below "
                           "(1-99; needs CAP_SYS_NICE); 0 = normal scheduling.  Cuts wake-up jitter on a loaded machine (bench/RESULTS_node.md)", True, (0, 99)),
 }

@@ -257,6 +257,37 @@ def load_vehicle_file(path: str | Path, params: ModelParams) -> VehicleConfig:
     return VehicleConfig(spec.vehicle, spec.drive, spec.track, spec.sensors, spec.contact, raw=raw)
 
 
+def contact_setting(text: str) -> Any:
+    """The node setting `contact` (a scenario `contact:` block in YAML flow form; '' = none) as a block; a
+    ScenarioError naming `contact` if it is not YAML."""
+    if not text:
+        return None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ScenarioError("<parameter contact>", "contact", f"is not YAML ({err})") from None
+
+
+def node_contact_model(vehicle_file: str, contact: str) -> str | None:
+    """The contact law the node runs (`vehicle_file`'s `contact` key, else the `contact` setting), so that its
+    model parameters are those the law needs; None: the default law or an unreadable file (named later)."""
+    if vehicle_file:
+        try:
+            doc = yaml.safe_load(Path(vehicle_file).read_text())
+        except (OSError, yaml.YAMLError):
+            return None
+        return model_of(doc) if isinstance(doc, Mapping) else None
+    return model_of({"contact": contact_setting(contact)})
+
+
+def single_axle_config(params: ModelParams, contact: str) -> VehicleConfig:
+    """The node's single axle as the vehicle with N = 1 under the `contact` setting's law (its topics are the
+    single axle's names, `axle_<k>/` empty for N = 1)."""
+    raw = {"vehicle": {"axles": [{"position": 0.0}]}, "contact": contact_setting(contact)}
+    spec = spec_from_mapping(raw, params, "<parameter contact>")
+    return VehicleConfig(spec.vehicle, spec.drive, spec.track, spec.sensors, spec.contact, raw=raw)
+
+
 def vehicle_provenance_record(vehicle: Vehicle, raw: Mapping[str, Any]) -> dict:
     """The vehicle-layout provenance entries (railgrip_core.recording.provenance) of a vehicle and the
     document it came from: what `vehicle_resim.plant_from_provenance` rebuilds the plant from."""

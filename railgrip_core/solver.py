@@ -516,6 +516,6 @@ def check_state(state, p: ModelParams) -> State:
             raise ValueError(f"initial `{name}` must be finite, got {value!r}")
     if state.vehicle_speed < 0.0 or state.wheel_speed < 0.0:
         raise ValueError(f"initial `vehicle_speed` and `wheel_speed` must be >= 0 (forward running), got {state.vehicle_speed!r}, {state.wheel_speed!r}")
-    if abs(state.tangential_force) > p.adhesion_force:
+    if p.adhesion_force is not None and abs(state.tangential_force) > p.adhesion_force:  # None: the law derives T0
         raise ValueError(f"initial `tangential_force` must satisfy |T| <= adhesion_force = {p.adhesion_force!r}, got {state.tangential_force!r}")
     return state

@@ -61,7 +61,8 @@ from railgrip_core.params import (FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, NODE_S
                                  SETTING_LIMIT, UNITS, params_from_mapping)
 from railgrip_core.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
                                     sample_payloads, sample_topics, vehicle_sample_payloads, vehicle_sample_topics)
-from railgrip_core.scenario import load_vehicle_file, same_state_on_every_axle, vehicle_provenance_record
+from railgrip_core.scenario import (load_vehicle_file, node_contact_model, same_state_on_every_axle,
+                                   single_axle_config, vehicle_provenance_record)
 from railgrip_core.solver import Simulator, State, check_state, steps_per_sample
 from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE,
                                   STATE_TOPICS, command_topic, vehicle_topics)
@@ -121,7 +122,7 @@ class SimNode(Node):
             raise StartupError(str(err)) from None
         self._initial = self._initial_axle_state = state  # the State of every axle at sim time 0
         self._vehicle = None  # the vehicle file's parts (railgrip_core.scenario.VehicleConfig), None: one axle
-        if s["vehicle_file"]:
+        if s["vehicle_file"] or s["contact"]:  # a vehicle, or one axle under the `contact` setting's law
             self._vehicle, self._initial, self.sim = self._make_plant(str(s["vehicle_file"]), params, state)
         else:
             self.sim = Simulator(params, s["physics_rate"], state)
@@ -178,8 +179,11 @@ class SimNode(Node):
         (its parts, the initial VehicleState, the Plant); a bad file is a StartupError naming the field."""
         from railgrip_core.errors import ScenarioError
         from railgrip_core.compose import build_plant
+        if path and self.settings["contact"]:
+            raise StartupError("contact: is the single axle's contact law; with vehicle_file set, give it as the "
+                               f"file's `contact` key, got {self.settings['contact']!r}")
         try:
-            config = load_vehicle_file(path, params)
+            config = load_vehicle_file(path, params) if path else single_axle_config(params, self.settings["contact"])
             initial = same_state_on_every_axle(config.vehicle, state, f"vehicle_file {path}",
                                                "initial_tangential_force")
             plant = build_plant(config.spec, self.settings["physics_rate"], initial)
@@ -222,7 +226,8 @@ class SimNode(Node):
         if self.settings["adhesion_preset"]:
             values["adhesion_preset"] = self.settings["adhesion_preset"]
         try:
-            return params_from_mapping(values, None)
+            return params_from_mapping(values, None, node_contact_model(self.settings["vehicle_file"],
+                                                                        self.settings["contact"]))
         except ParameterError as err:
             if err.reason == "is missing":
                 unit, meaning = UNITS.get(err.field, ("?", err.field))
@@ -623,7 +628,7 @@ class SimNode(Node):
                  "node": self.get_fully_qualified_name()}
         vehicle = None
         if self._vehicle is not None:
-            extra["vehicle_file"] = relative_to_bag(s["vehicle_file"], path)
+            extra["vehicle_file"] = relative_to_bag(s["vehicle_file"], path) if s["vehicle_file"] else ""
             vehicle = vehicle_provenance_record(self._vehicle.vehicle, self._vehicle.raw)
         writer.add_metadata(PROVENANCE, provenance(params, physics_rate=s["physics_rate"],
                                                    publish_rate=s["publish_rate"], source=f"{NODE_NAME} node",
