@@ -8,8 +8,8 @@ every step but one that may reach a track edge (`Plant._track_step` splits that 
 leaves the loop only near an edge.
 
 Compiled twin of `polach_step.polach_vehicle_step` (same IEEE operations in the same order, numba without
-fast-math; the law's scalar function `polach.creep_force_rates` and `solver._coulomb` are compiled as they
-are, not copied); tests/test_polach_loop.py holds the twin to the reference bit for bit over whole runs.
+fast-math; the law's scalar function `polach.creep_force_rates`, `solver._coulomb` and the drive and sampling
+of `loop_parts` are compiled as they are, not copied); tests/test_polach_loop.py holds the twin to the reference bit for bit over whole runs.
 numba stays optional: without it (or with RAILGRIP_NUMBA=0) `compiled()` returns None and `Plant` runs the
 pure-Python step.  The compiled code is cached next to this file (numba's cache=True).
 
@@ -20,11 +20,9 @@ Arrays (float64): `axles` (N, 7) per axle (r [m], J [kg·m²], M_opr [N·m], B [
 
 from __future__ import annotations
 
-import math
-import os
-
 import numpy as np
 
+from .loop_parts import book_step, compile_in, drive_step, write_sample
 from .polach import creep_force_rates, falling
 from .polach_step import BISECTIONS, D, FORCE_BOUND, GAMMA, MAX_LOAD_PASSES, MAX_NEWTON, NEWTON_TOLERANCE, W
 from .solver import _coulomb
@@ -40,22 +38,13 @@ _ROWS = 27
 def _build() -> dict:
     global _COMPILED
     if _COMPILED is None:
-        _COMPILED = {}
-        if os.environ.get("RAILGRIP_NUMBA", "1") != "0":
-            try:
-                import numba
-            except ImportError:
-                return _COMPILED
-            jit = numba.njit(cache=True, nogil=True)
-            # the scalar leaves inlined by numba (~10 % faster); inlining the stages too compiles for minutes
-            inline = numba.njit(cache=True, nogil=True, inline="always")
-            # the helpers first: the compiled callers resolve them through this module's globals
-            for name in ("creep_force_rates", "falling", "_coulomb", "_resistance"):
-                globals()[name] = inline(globals()[name])
-            for name in ("_rates", "_shares", "_stage_newton", "_wheel_root", "_body_residual", "_stage_bracketed",
-                         "_stage", "_solve_with_load", "polach_step"):
-                globals()[name] = jit(globals()[name])
-            _COMPILED = {"run_polach": jit(run_polach), "polach_step": globals()["polach_step"]}
+        # the scalar leaves inlined by numba (~10 % faster); inlining the stages too compiles for minutes.  The
+        # helpers come first: the compiled callers resolve them through this module's globals.
+        _COMPILED = compile_in(globals(), inlined=("creep_force_rates", "falling", "_coulomb", "_resistance"),
+                               called=("drive_step", "book_step", "write_sample", "_rates", "_shares", "_stage_newton",
+                                       "_wheel_root", "_body_residual", "_stage_bracketed", "_stage",
+                                       "_solve_with_load", "polach_step"),
+                               entries=("run_polach", "polach_step"))
     return _COMPILED
 
 
@@ -330,10 +319,10 @@ def run_polach(axles, body, sv, demands, applied, drive, drive_torque, t0s, load
     and `body` are Polach's, above; `axc`, `slips` and `simultaneous` are not used): a step that may reach a
     track edge, or whose onsets could overflow onset_buf, is left to the caller with its drive stepped.
     The operations are those of `drive.Drive.step`, `polach_vehicle_step`, `Plant._general` and the sampling
-    in `Plant.advance`, in order."""
+    in `Plant.advance`, in order (`loop_parts`)."""
     n_axles = axles.shape[0]
     dt = body[4]
-    w0, t0, ang0, imp0 = 3, 3 + n_axles, 3 + 2 * n_axles, 3 + 3 * n_axles
+    w0, t0, ang0 = 3, 3 + n_axles, 3 + 2 * n_axles
     wk = np.empty((_ROWS, n_axles))
     ws_in, Ts_in, torques = np.empty(n_axles), np.empty(n_axles), np.empty(n_axles)
     ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, slipping_o = (np.empty(n_axles), np.empty(n_axles),
@@ -341,30 +330,8 @@ def run_polach(axles, body, sv, demands, applied, drive, drive_torque, t0s, load
                                                              np.empty(n_axles), np.empty(n_axles),
                                                              np.empty(n_axles))
     scalars = np.empty(2)
-    drive_on, limited, m_max, p_max, end_w, mean_w = (drive[0] != 0.0, drive[1] != 0.0, drive[2], drive[3],
-                                                      drive[4], drive[5])
     for k in range(k0, k1):
-        # the drive: compiled twin of drive.Drive.step (tests/test_polach_loop.py holds the runs bit for bit)
-        if drive_on:
-            for i in range(n_axles):
-                d = demands[k, i]
-                if limited:
-                    cap = m_max
-                    if p_max > 0.0:
-                        w = sv[w0 + i]
-                        speed = w if w >= 0.0 else -w
-                        if speed > 0.0 and speed * cap > p_max:
-                            cap = p_max / speed
-                    if d > cap:
-                        d = cap
-                    elif d < -cap:
-                        d = -cap
-                m = drive_torque[i]
-                applied[k, i] = d + (m - d) * mean_w
-                drive_torque[i] = d + (m - d) * end_w
-        else:
-            for i in range(n_axles):
-                applied[k, i] = demands[k, i]
+        drive_step(drive, demands, k, sv, applied, drive_torque)
         v = sv[0]
         if sv[1] + dt * (2.0 * abs(v) + 1.0) >= min_edge or n_onsets + n_axles > onset_buf.shape[0]:
             return k, countdown, k_out, n_onsets
@@ -374,53 +341,15 @@ def run_polach(axles, body, sv, demands, applied, drive, drive_torque, t0s, load
             torques[i] = applied[k, i]
         polach_step(axles, body, v, ws_in, Ts_in, torques, t0s, t01s, load_transfer, has_transfer, min_share, wk,
                     ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, slipping_o, scalars)
-        # Plant._general's bookkeeping for a law with its own slip flag
-        v_end = scalars[0]
-        for i in range(n_axles):
-            acc[0, i] += slip_o[i]
-            if slipping_o[i] != 0.0:
-                acc[2, i] = 1.0
-            if ev_o[i] != 0.0:
-                acc[1, i] += ev_o[i]
-                onset_buf[n_onsets, 0] = i
-                onset_buf[n_onsets, 1] = ((step_base + k) + 0.0 + first_o[i] * dt / dt) * dt
-                n_onsets += 1
-            sv[imp0 + i] += wimp_o[i]
-            sv[ang0 + i] += 0.5 * dt * (ws_in[i] + ws_o[i])
-            sv[w0 + i] = ws_o[i]
-            sv[t0 + i] = Ts_o[i]
-        sv[2] += scalars[1]
-        sv[1] += 0.5 * dt * (v + v_end)
-        sv[0] = v_end
+        n_onsets = book_step(sv, acc, onset_buf, n_onsets, step_base + k, dt, v, scalars, ws_in, ws_o, Ts_o,
+                             slip_o, wimp_o, ev_o, first_o, slipping_o)
         if record_angles:
             for i in range(n_axles):
                 step_angle[k, i] = sv[ang0 + i]
         countdown -= 1
         if countdown == 0 and sample:
-            total = 0.0
-            for i in range(n_axles):
-                total += sv[t0 + i]
-            effort = 2.0 * total
-            for i in range(n_axles):
-                out_w[k_out, i] = sv[w0 + i]
-                out_T[k_out, i] = sv[t0 + i]
-                out_angle[k_out, i] = sv[ang0 + i]
-                out_M[k_out, i] = applied[k, i]
-                limit = t0s[i]  # Plant.current_grips: T0 at the load of the end forces
-                if has_transfer:
-                    q = 1.0 + load_transfer[i] * effort
-                    limit = limit * (q if q > min_share else min_share)
-                out_adhesion[k_out, i] = limit
-                out_slip[k_out, i] = acc[0, i] / period
-                if acc[2, i] != 0.0:
-                    out_flags[k_out, i] = 1
-                totals[0, i] += acc[0, i]
-                totals[1, i] += acc[1, i]
-                acc[0, i] = 0.0
-                acc[1, i] = 0.0
-                acc[2, i] = 0.0
-            out_v[k_out] = sv[0]
-            out_x[k_out] = sv[1]
+            write_sample(sv, applied, k, k_out, t0s, load_transfer, has_transfer, min_share, period, acc, totals,
+                         out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags, out_v, out_x)
             k_out += 1
             countdown = steps_per_sample
     return k1, countdown, k_out, n_onsets

@@ -1,0 +1,118 @@
+"""Parts that any compiled loop of `Plant.advance` runs around its contact law's step (numba-compilable).
+
+`drive_step` is the compiled twin of `drive.Drive.step` for one physics step, `book_step` of `Plant._general`'s
+bookkeeping after the law's step, and `write_sample` of the sampling at a period's end in `Plant.advance` (with `Plant.current_grips`' adhesion limit); the loops compile them with
+numba (`polach_loop`), and tests/test_polach_loop.py holds the runs through them to the pure-Python path bit
+for bit.  The arrays are those of `stick_loop`: the state vector sv = [v, x, body impulse, omega_1..N, T_1..N,
+angle_1..N, wheel impulse_1..N] and the drive vector [on, limited, M_max, P_max, end weight, mean weight].
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def compile_in(namespace: dict, inlined, called, entries) -> dict:
+    """Compile a loop module's functions with numba in place: `inlined` (inlined into their callers), `called`
+    (compiled on their own) replaced in `namespace` (the module's globals, through which compiled callers
+    resolve them), then {name: compiled} of `entries`.  {} when numba is missing or RAILGRIP_NUMBA=0 (the
+    pure-Python path runs).  Compiled code is cached next to the module (numba's cache=True)."""
+    if os.environ.get("RAILGRIP_NUMBA", "1") == "0":
+        return {}
+    try:
+        import numba
+    except ImportError:
+        return {}
+    inline = numba.njit(cache=True, nogil=True, inline="always")
+    jit = numba.njit(cache=True, nogil=True)
+    for name in inlined:
+        namespace[name] = inline(namespace[name])
+    for name in called:
+        namespace[name] = jit(namespace[name])
+    return {name: namespace[name] if name in called else jit(namespace[name]) for name in entries}
+
+
+def drive_step(drive, demands, k, sv, applied, drive_torque):
+    """Fill applied[k] (the mean applied torque of step k [N·m]) from demands[k], and step the drive's state
+    drive_torque: `drive.Drive.step` with omega of the state vector (power limit), or the demand when off."""
+    n_axles = drive_torque.shape[0]
+    if drive[0] != 0.0:
+        limited, m_max, p_max, end_w, mean_w = drive[1] != 0.0, drive[2], drive[3], drive[4], drive[5]
+        for i in range(n_axles):
+            d = demands[k, i]
+            if limited:
+                cap = m_max
+                if p_max > 0.0:
+                    w = sv[3 + i]
+                    speed = w if w >= 0.0 else -w
+                    if speed > 0.0 and speed * cap > p_max:
+                        cap = p_max / speed
+                if d > cap:
+                    d = cap
+                elif d < -cap:
+                    d = -cap
+            m = drive_torque[i]
+            applied[k, i] = d + (m - d) * mean_w
+            drive_torque[i] = d + (m - d) * end_w
+    else:
+        for i in range(n_axles):
+            applied[k, i] = demands[k, i]
+
+
+def book_step(sv, acc, onset_buf, n_onsets, step, dt, v, scalars, ws_in, ws_o, Ts_o, slip_o, wimp_o, ev_o,
+              first_o, slipping_o):
+    """`Plant._general`'s bookkeeping of a full step (number `step`) for a law with its own slip flag: the
+    period's slip distance, flags and onsets (each onset's (axle, time [s]) into onset_buf), the impulses, the
+    wheel angles and x (trapezoidal), and the end state (scalars = [v_end, body impulse]); returns n_onsets."""
+    n_axles = ws_in.shape[0]
+    w0, t0, ang0, imp0 = 3, 3 + n_axles, 3 + 2 * n_axles, 3 + 3 * n_axles
+    v_end = scalars[0]
+    for i in range(n_axles):
+        acc[0, i] += slip_o[i]
+        if slipping_o[i] != 0.0:
+            acc[2, i] = 1.0
+        if ev_o[i] != 0.0:
+            acc[1, i] += ev_o[i]
+            onset_buf[n_onsets, 0] = i
+            onset_buf[n_onsets, 1] = (step + 0.0 + first_o[i] * dt / dt) * dt
+            n_onsets += 1
+        sv[imp0 + i] += wimp_o[i]
+        sv[ang0 + i] += 0.5 * dt * (ws_in[i] + ws_o[i])
+        sv[w0 + i] = ws_o[i]
+        sv[t0 + i] = Ts_o[i]
+    sv[2] += scalars[1]
+    sv[1] += 0.5 * dt * (v + v_end)
+    sv[0] = v_end
+    return n_onsets
+
+
+def write_sample(sv, applied, k, k_out, t0s, load_transfer, has_transfer, min_share, period, acc, totals,
+                 out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags, out_v, out_x):
+    """Row k_out of the samples at the end of step k (the period's last), and the period's accumulators acc
+    (slip distance [m], onsets, flags) moved into the run's totals."""
+    n_axles = t0s.shape[0]
+    w0, t0, ang0 = 3, 3 + n_axles, 3 + 2 * n_axles
+    total = 0.0
+    for i in range(n_axles):
+        total += sv[t0 + i]
+    effort = 2.0 * total
+    for i in range(n_axles):
+        out_w[k_out, i] = sv[w0 + i]
+        out_T[k_out, i] = sv[t0 + i]
+        out_angle[k_out, i] = sv[ang0 + i]
+        out_M[k_out, i] = applied[k, i]
+        limit = t0s[i]  # Plant.current_grips: T0 at the load of the end forces
+        if has_transfer:
+            q = 1.0 + load_transfer[i] * effort
+            limit = limit * (q if q > min_share else min_share)
+        out_adhesion[k_out, i] = limit
+        out_slip[k_out, i] = acc[0, i] / period
+        if acc[2, i] != 0.0:
+            out_flags[k_out, i] = 1
+        totals[0, i] += acc[0, i]
+        totals[1, i] += acc[1, i]
+        acc[0, i] = 0.0
+        acc[1, i] = 0.0
+        acc[2, i] = 0.0
+    out_v[k_out] = sv[0]
+    out_x[k_out] = sv[1]
