@@ -48,8 +48,10 @@ class ContactLaw:
        (for plots and the comparison of laws; not used by the step).
     6. Optionally implement the fast paths: `stick_constants(vehicle, dt)` and `stick_step(...)` (a closed form
        of the common step that returns None when it does not apply; the same bits as `vehicle_step`, tested),
-       and `compiled()` returning the compiled loop and its slipping step (`stick_loop`) or None.  The base class
-       has none: the plant then takes every step through `vehicle_step`.
+       and `compiled()` returning the compiled loop and its slipping step (`stick_loop`; the step may be None,
+       `polach_loop`) or None.  The loop is called as `stick_loop.run_sticking` is, with `stick_constants`'s
+       (axles, body) as its first two arrays: a law without a closed form (stick_step None) returns there the
+       constants of its loop.  The base class has none: the plant then takes every step through `vehicle_step`.
     7. Optionally, a law whose instance carries its own constants (built by `configure`, per axle by
        `configure_axles`): `prepare(vehicle)` returns the vehicle as the law runs it (ModelParams fields it
        derives from its constants filled in; the composition and the plant call it, so it must be idempotent),
