@@ -18,6 +18,7 @@ from .analysis import (paper_threshold_axle, paper_threshold_motor, quasi_static
                        vibration_intervals)
 from .bag import BagRecoveryWarning, bag_topics, read_bag
 from .errors import BagError, RailgripError
+from .params import GRIP_FIELDS
 from .recording import PROVENANCE, params_from_provenance, recorded_controller
 from .vehicle_report import interval_record, vehicle_reports, vehicle_text
 from .sweep.summary import inspect_sweep, is_sweep_dir
@@ -56,7 +57,7 @@ def report(path: str) -> dict:
     changes = {k: v for k, v in run.metadata.items() if k.startswith(PROVENANCE + ".")}
     if changes:
         out["parameter_changes"] = changes
-    if params is not None:
+    if params is not None and None not in (getattr(params, k) for k in GRIP_FIELDS):  # the paper's law's thresholds
         out["thresholds"] = {"paper_M0_motor_Nm": paper_threshold_motor(params),
                              "paper_M0_axle_Nm": paper_threshold_axle(params),
                              "quasi_static_axle_Nm": quasi_static_threshold(params)}
@@ -123,7 +124,7 @@ def text(rep: dict) -> list[str]:
         if prov.get("scenario_file"):
             lines.append(f"  scenario: {prov['scenario_file']}")
         if isinstance(prov.get("params"), dict):
-            lines.append("  params: " + ", ".join(f"{k}={v:g}" for k, v in prov["params"].items()))
+            lines.append("  params: " + ", ".join(f"{k}={v:g}" for k, v in prov["params"].items() if v is not None))
     for name, change in rep.get("parameter_changes", {}).items():
         lines.append(f"parameter change {name.split('@')[-1]} ns: {change}")
     return lines

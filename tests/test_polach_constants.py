@@ -70,3 +70,18 @@ def test_params_from_mapping_names_the_law_that_needs_the_constant():
         params_from_mapping(values)  # the default law, the message as it always was
     assert err.value.field == "creep_beta" and err.value.reason == "is missing"
     assert params_from_mapping(values, law="polach").creep_beta is None
+
+
+def test_a_polach_bag_without_the_papers_constants_inspects_and_resimulates(tmp_path, capsys):
+    """The bag of such a run records them as absent; `railgrip inspect` leaves out what needs them (the paper's
+    thresholds) and the bag re-simulates bit for bit from the bag alone."""
+    from railgrip_core.batch import run_to_bag
+    from railgrip_core.inspect_cmd import main as inspect_main
+    from railgrip_core.testing import assert_matches_resimulation, load_run
+
+    bag = tmp_path / "bare.mcap"
+    run_to_bag(scenario_from_doc(doc(vehicle_file(tmp_path, GRIP_FIELDS)), tmp_path, "<bare>"), bag)
+    assert inspect_main([str(bag)]) == 0
+    text = capsys.readouterr().out
+    assert "params: " in text and "creep_alpha" not in text and "threshold" not in text
+    assert assert_matches_resimulation(load_run(bag)) == "scenario"
