@@ -22,4 +22,5 @@ railgrip_sim:
     vehicle_file: ""               # YAML with vehicle/drive/track/sensors (a scenario qualifies): the whole vehicle; "" = one axle (read-only)
     per_axle_topics: true          # a vehicle's per-axle Float64/UInt8 topics; false: only its all-axle arrays (read-only)
     array_topics: false            # a vehicle's all-axle arrays axles/<output>, sensors/axles/wheel_speed (read-only)
+    contact: ""                    # the single axle's contact law: a scenario `contact:` block as YAML, e.g. "{model: polach, preset: wet, contact_stiffness: 2.08575e13, semi_axes: [0.006, 0.006]}"; "" = lewandowski (read-only)
     realtime_priority: 0           # SCHED_FIFO priority of the loop thread, 1-99 (needs CAP_SYS_NICE); 0 = normal
