@@ -67,6 +67,7 @@ from railgrip_core.params import (FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, NODE_S
                                  SETTING_LIMIT, UNITS, params_from_mapping)
 from railgrip_core.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
                                     sample_payloads, sample_topics, vehicle_sample_payloads, vehicle_sample_topics)
+from railgrip_core.control import to_record
 from railgrip_core.scenario import (load_vehicle_file, node_contact_model, same_state_on_every_axle,
                                    single_axle_config, vehicle_provenance_record)
 from railgrip_core.solver import Simulator, State, check_state, steps_per_sample
@@ -724,6 +725,10 @@ class SimNode(Node):
                     scenario = yaml.safe_load(f)
             except (OSError, ValueError) as err:
                 scenario = {"unreadable": str(err)}
+            if isinstance(scenario, dict) and isinstance(scenario.get("controller"), dict):
+                # the anti-slip node runs an unnamed set of defaults as the registered ones: record that name,
+                # so re-simulation by the controller follows them, not the legacy set of unnamed recordings
+                scenario["controller"] = to_record(scenario["controller"])
         # paths as seen from the bag's directory, never absolute ones of this machine (the contents are stored)
         settings = {k: v for k, v in s.items() if k not in ("scenario_file", "vehicle_file")}
         settings["record_path"] = os.path.basename(path)

@@ -17,6 +17,7 @@ import yaml
 import subprocess
 
 from conftest import PARAMS, REPO, _lock_domain, needs_ros, railgrip_cmd
+from railgrip_core.control import CURRENT_DEFAULTS
 from railgrip_core.scenario import load_scenario
 from railgrip_core.testing import assert_matches_resimulation, load_run
 
@@ -66,6 +67,10 @@ def test_a_live_closed_loop_runs_in_lock_step_and_resimulates_from_its_commands(
         assert np.all(commands <= 16000.0 + 1e-9), "a controller never asks for more than the driver's demand"
         assert np.any(commands[: len(run)] < 16000.0 - 1.0), "and it does cut on the patch"
     assert assert_matches_resimulation(run) == "commands"
+    # The scenario leaves the controller's parameters unset: the bag names the set of defaults the antislip
+    # node ran with, so closing the loop again around the recorded controller gives the same run.
+    assert run.provenance["scenario"]["controller"]["defaults"] == CURRENT_DEFAULTS
+    assert assert_matches_resimulation(run, input="scenario") == "scenario"
     batch_bag = tmp_path / "batch.mcap"
     done = subprocess.run(railgrip_cmd("simulate", path, "--out", batch_bag), capture_output=True, text=True,
                           timeout=120, cwd=REPO)
