@@ -21,6 +21,11 @@ a finished bag; a SIGKILL of the child leaves a file whose complete chunks `rail
 Wire format (little endian): frames `<IHq` (payload length [B], channel, log time [ns]) + payload.  Channel
 0xFFFF is a control frame whose payload is JSON: {"op": "topic" | "metadata", ...}.  After a `topic` frame the
 child answers one JSON line on its stdout (ok, or the error); at the end it writes one line with the counts.
+Channel 0xFFFE is a period frame (`write_period`): n `<H`, the n channels `<nH`, the n payload sizes `<nI`, then
+the n payloads back to back with the room of an MCAP Message record's head (31 zero bytes, `mcap_writer.GAP`)
+before each, so that the child writes the heads into the frame and appends it to the chunk as it is.  The child keeps one records' layout per distinct (channels, sizes) head
+(`Ros2BagWriter.period_layout`): a live run repeats a few heads, so a period costs a few calls, not a few per
+message.
 """
 
 from __future__ import annotations
@@ -36,10 +41,12 @@ import sys
 import threading
 
 from .errors import RailgripError
-from .mcap_writer import BagWriteError, Ros2BagWriter
+from .mcap_writer import GAP, BagWriteError, Ros2BagWriter
 
 _FRAME = struct.Struct("<IHq")
 _CONTROL = 0xFFFF
+_PERIOD = 0xFFFE
+_COUNT = struct.Struct("<H")
 _PIPE_SIZE = 1 << 20  # [B] asked of the kernel (F_SETPIPE_SZ; capped by /proc/sys/fs/pipe-max-size)
 
 
@@ -55,6 +62,7 @@ class RemoteBagWriter:
         self._channels: dict[str, int] = {}
         self._lock = threading.Lock()
         self._backlog = bytearray()
+        self._heads: dict[int, struct.Struct] = {}  # the head of a period frame of n messages
         self._finished = False
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "railgrip_core.bag_process", self.path, str(chunk_size), repr(flush_interval_s)],
@@ -87,12 +95,16 @@ class RemoteBagWriter:
     def write_period(self, log_time_ns: int, channels, payloads) -> None:
         """Several messages at one log time [ns] in one write: `channels[i]` (from `channel()`) gets
         `payloads[i]`, in that order."""
-        parts = []
-        for channel, data in zip(channels, payloads):
-            parts.append(_FRAME.pack(len(data), channel, log_time_ns))
-            parts.append(data)
+        n = len(payloads)
+        head = self._heads.get(n)
+        if head is None:
+            head = self._heads[n] = struct.Struct(f"<IHqH{n}H{n}I")
+        body = GAP.join([b"", *payloads])
+        frame = head.pack(head.size - _FRAME.size + len(body), _PERIOD, log_time_ns, n, *channels,
+                          *map(len, payloads))
         with self._lock:
-            self._backlog += b"".join(parts)
+            self._backlog += frame
+            self._backlog += body
             self._send()
 
     def add_metadata(self, name: str, data) -> None:
@@ -219,6 +231,42 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
         if errors <= 5:
             print(f"bag {path}: {text}", file=sys.stderr, flush=True)
 
+    layouts: dict[bytes, object] = {}  # heads of a run of period frames -> its records' layout
+
+    def periods(frames: list[tuple[int, int]], log_time: int) -> None:
+        """A run of period frames of one log time (each (start of its body, end)) in one `write_layout`: the
+        sim hands over a period's state and then each axle's commands of the same sim time."""
+        heads, spans = [], []
+        for body, end in frames:
+            (n,) = _COUNT.unpack_from(buf, body)
+            start = body + 2 + 6 * n
+            heads.append(bytes(buf[body:start]))
+            spans.append((start, end))
+        key = heads[0] if len(heads) == 1 else b"".join(heads)
+        layout = layouts.get(key)
+        if layout is None:
+            channels, sizes = [], []
+            for head in heads:
+                n = len(head) // 6
+                fields = struct.unpack_from(f"<{n}H{n}I", head, 2)
+                channels += fields[:n]
+                sizes += fields[n:]
+            try:
+                layout = writer.period_layout([topics[c] for c in channels], sizes)
+            except (RailgripError, IndexError) as err:
+                report(f"a period frame names an unknown channel ({err})")
+                return
+            layouts[key] = layout
+        records = buf[spans[0][0]:spans[0][1]] if len(spans) == 1 else bytearray(
+            b"".join([buf[a:b] for a, b in spans]))
+        if len(records) != layout.size:
+            report(f"period frames of {len(records)} bytes of records, their heads say {layout.size}")
+            return
+        try:
+            writer.write_layout(layout, log_time, records)
+        except (RailgripError, ValueError) as err:
+            report(str(err))
+
     buf = bytearray()
     pos = 0
     while True:
@@ -231,6 +279,18 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
             end = pos + _FRAME.size + size
             if end > len(buf):
                 break
+            if channel == _PERIOD:  # and the complete period frames of the same log time after it
+                frames = [(pos + _FRAME.size, end)]
+                pos = end
+                while len(buf) - pos >= _FRAME.size:
+                    size, channel, t = _FRAME.unpack_from(buf, pos)
+                    end = pos + _FRAME.size + size
+                    if channel != _PERIOD or t != log_time or end > len(buf):
+                        break
+                    frames.append((pos + _FRAME.size, end))
+                    pos = end
+                periods(frames, log_time)
+                continue
             data = bytes(buf[pos + _FRAME.size:end])
             pos = end
             if channel != _CONTROL:

@@ -686,13 +686,13 @@ def test_finish_requested_during_a_write_happens_right_after_it(tmp_path):
     path = tmp_path / "sig.mcap"
     w = Ros2BagWriter(path)
     w.add_topic("wheel_speed", "std_msgs/msg/Float64")
-    original = w._mcap.add_message
+    original = w._file.add
 
     def add_message_then_signal(*args, **kwargs):
         original(*args, **kwargs)
         w.finish()  # re-entrant call, as from a handler
 
-    w._mcap.add_message = add_message_then_signal
+    w._file.add = add_message_then_signal
     w.write("wheel_speed", 1, cdr.encode_float64(1.0))
     assert w._finished
     with warnings.catch_warnings():
