@@ -94,3 +94,42 @@ def test_one_period_calls_give_the_recorded_bits_and_those_of_one_long_call(case
         assert (one.adhesion_force[-1] < one.adhesion_force[0]).any()  # an axle is on the patch
     if case == "leaves_sensors":
         assert not np.array_equal(one.measured_wheel_speed, one.wheel_speed)
+
+
+def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_the_bits(monkeypatch):
+    """The state lives in the compiled loop's work vector between compiled calls and in the attributes between
+    Python ones: a run that changes path every few calls, and reads the state in between, is the compiled run."""
+    pytest.importorskip("numba")
+    from railgrip_core import stick_loop
+    from railgrip_core.plant import Plant
+    if stick_loop.compiled() is None:
+        pytest.skip("the compiled loop is switched off (RAILGRIP_NUMBA=0)")
+    scenario, _ = _scenario("wet_patch")
+    per = scenario.steps_per_sample
+    n_periods = 7000  # to x ~ 21 m: the leading axle crosses the patch's edge
+    reference = make_plant(scenario)
+    demands = scenario.demands(n_periods * per, reference.dt)
+    expected = reference.advance(demands, per)
+    plant = make_plant(scenario)
+    parts = []
+    for k in range(n_periods):
+        monkeypatch.setattr(plant, "use_compiled", (k // 3) % 4 != 0)  # 3 Python calls in every 12
+        parts.append(plant.advance(demands[k * per:(k + 1) * per], per))
+        if k % 5 == 0:
+            assert plant.state.vehicle_speed > 0.0 and plant.position >= 0.0  # a read between calls
+    _same_samples(VehicleSamples.concat(parts), expected)
+    assert _counters(plant) == _counters(reference)
+    assert plant.position > 20.0 and Plant.use_compiled
+
+
+def test_the_compiled_drive_impulse_sum_is_numpys_sum():
+    """`stick_loop._pairwise_sum` against np.sum over a row, for the lengths of one period and of long calls."""
+    pytest.importorskip("numba")
+    from railgrip_core import stick_loop
+    if stick_loop.compiled() is None:
+        pytest.skip("the compiled loop is switched off (RAILGRIP_NUMBA=0)")
+    rng = np.random.default_rng(17)
+    lengths = [*range(1, 300), 1000, 1023, 1024, 4097, 10000, 20000]
+    for n in lengths:
+        row = np.maximum(rng.normal(size=n) * 10.0 ** rng.integers(-3, 6, size=n), 0.0)
+        assert 0.0 + stick_loop._pairwise_sum(row, 0, n) == row.sum(), n
