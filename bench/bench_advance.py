@@ -11,7 +11,9 @@ Cases (each at a 1 kHz publish rate, the scenario's own torque profile, open loo
   sensors4  the 4-axle EMU of config/scenarios/control/emu_wet_observer.yaml: tooth wheels and a noisy speed
             reference as in the control scenarios
   batch4    emu4 in calls of one second (the batch path), per period, for the physics' own cost
-Printed per case and tree: µs per period, the minimum and the median over blocks of 200 calls, and new/old.
+Printed per case and tree: µs per period, the minimum and the median over blocks of 200 calls, of wall time
+(`time.perf_counter`) and of the thread's CPU time (`time.thread_time`: what a loaded machine's descheduling
+leaves out), and new/old.
 
 Not a test: it prints a table.  Figures are of whatever machine runs it; compare the trees of one run.
 """
@@ -45,8 +47,8 @@ def _scenario(case: str):
     return scenario_from_doc(doc, path.parent, str(path))
 
 
-def measure(case: str, seconds: float) -> list[float]:
-    """µs per period of each block of BLOCK periods, after one warm-up second."""
+def measure(case: str, seconds: float) -> list[tuple[float, float]]:
+    """(wall, CPU) µs per period of each block of BLOCK periods, after one warm-up second."""
     from railgrip_core.scenario import make_plant
     scenario = _scenario(case)
     plant = make_plant(scenario)
@@ -61,11 +63,12 @@ def measure(case: str, seconds: float) -> list[float]:
         k += size
     blocks = []
     while k + calls * size <= n_periods:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         for _ in range(calls):
             plant.advance(demands[k * per:(k + size) * per], per)
             k += size
-        blocks.append((time.perf_counter() - start) / (calls * size) * 1e6)
+        blocks.append(((time.perf_counter() - start) / (calls * size) * 1e6,
+                       (time.thread_time() - cpu) / (calls * size) * 1e6))
     return blocks
 
 
@@ -84,7 +87,7 @@ def main() -> None:
         child(args.seconds)
         return
     trees = [("old", args.tree.resolve()), ("new", REPO)] if args.tree else [("new", REPO)]
-    blocks: dict[str, dict[str, list[float]]] = {label: {c: [] for c in CASES} for label, _ in trees}
+    blocks: dict[str, dict[str, list]] = {label: {c: [] for c in CASES} for label, _ in trees}
     for _ in range(args.rounds):
         for label, tree in trees:
             env = {**os.environ, "PYTHONPATH": str(tree)}
@@ -93,13 +96,16 @@ def main() -> None:
             for case, values in json.loads(out.strip().splitlines()[-1]).items():
                 blocks[label][case] += values
     print(f"load average {os.getloadavg()[0]:.1f}; µs per period (min / median of blocks of {BLOCK} calls)")
-    print(f"{'case':9} " + " ".join(f"{label:>17}" for label, _ in trees) + ("   new/old (min, median)" if args.tree else ""))
-    for case in CASES:
-        cells = {label: (min(blocks[label][case]), statistics.median(blocks[label][case])) for label, _ in trees}
-        line = f"{case:9} " + " ".join(f"{cells[label][0]:8.1f} {cells[label][1]:8.1f}" for label, _ in trees)
-        if args.tree:
-            line += f"   {cells['new'][0] / cells['old'][0]:.3f} {cells['new'][1] / cells['old'][1]:.3f}"
-        print(line)
+    for which, name in ((0, "wall"), (1, "CPU")):
+        print(f"{name:9} " + " ".join(f"{label:>17}" for label, _ in trees)
+              + ("   new/old (min, median)" if args.tree else ""))
+        for case in CASES:
+            values = {label: [b[which] for b in blocks[label][case]] for label, _ in trees}
+            cells = {label: (min(v), statistics.median(v)) for label, v in values.items()}
+            line = f"{case:9} " + " ".join(f"{cells[label][0]:8.1f} {cells[label][1]:8.1f}" for label, _ in trees)
+            if args.tree:
+                line += f"   {cells['new'][0] / cells['old'][0]:.3f} {cells['new'][1] / cells['old'][1]:.3f}"
+            print(line)
 
 
 if __name__ == "__main__":

@@ -5,8 +5,9 @@ source tree is fed the frames that tree's own `write_period` makes, in turn with
 
     python bench/bench_bag_process.py [--bag bags/emu_full_wet_patch.mcap] [--tree OLD] [--rounds 3]
 
-CPU: user + system time of the child from wait4(), marginal between a child fed the first half of the run and
-one fed all of it, so start-up (imports, opening the file) and finishing (summary, metadata) drop out.  The pipe is written from this
+CPU: user + system time of the child from wait4(), marginal between a child fed the run once and one fed it
+REPEAT times over (the times shifted by the run's length each time), so start-up (imports, opening the file)
+and finishing (summary, metadata) drop out.  The pipe is written from this
 process as fast as the child takes it, so the figure is the child's own cost, not a paced run's.  Also printed:
 the sim's side, the CPU of `write_period` building a period's frames (in-process, min of 5 passes).  Each bag
 written is checked: the same messages (topic, log time, payload bytes, order) as the input.
@@ -28,6 +29,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+REPEAT = 4
 
 
 def make_stream(bag: Path, out: Path) -> None:
@@ -57,19 +59,19 @@ def make_stream(bag: Path, out: Path) -> None:
         periods[-1][2].append(m.data)
     n_periods = len({m.log_time_ns for m in messages})
     best = float("inf")
-    for _ in range(5):
+    span = messages[-1].log_time_ns
+    for _ in range(3):
         sender._backlog = bytearray()
         start = time.thread_time()
-        half = None
-        for k, (t, channels, payloads) in enumerate(periods):
-            if k == len(periods) // 2:
-                half = len(sender._backlog)
-            sender.write_period(t, channels, payloads)
-        best = min(best, time.thread_time() - start)
+        for r in range(REPEAT):
+            if r == 1:
+                once = len(sender._backlog)
+            for t, channels, payloads in periods:
+                sender.write_period(t + r * span, channels, payloads)
+        best = min(best, (time.thread_time() - start) / REPEAT)
     body = bytes(sender._backlog)
-    n_half = len({t for t, _, _ in periods[:len(periods) // 2]})
-    plain = [(m.topic, m.log_time_ns, m.data) for m in messages]
-    out.write_bytes(pickle.dumps((head, body, half, n_periods, n_half, plain, best / n_periods * 1e6)))
+    plain = [(m.topic, m.log_time_ns + r * span, m.data) for r in range(REPEAT) for m in messages]
+    out.write_bytes(pickle.dumps((head, body, once, n_periods, plain, best / n_periods * 1e6)))
 
 
 def streams(tree: Path, bag: Path, tmp: str):
@@ -118,15 +120,15 @@ def main() -> None:
         fed = {label: streams(tree, args.bag.resolve(), tmp) for label, tree in trees}
         for _ in range(args.rounds):
             for label, tree in trees:
-                head, body, half, periods, n_half, messages, _ = fed[label]
+                head, body, once, periods, messages, _ = fed[label]
                 out = Path(tmp) / f"{label}.mcap"
-                first = child_cpu(tree, head + body[:half], Path(tmp) / "half.mcap")
+                first = child_cpu(tree, head + body[:once], Path(tmp) / "once.mcap")
                 full = child_cpu(tree, head + body, out)
-                per_period[label].append((full - first) / (periods - n_half) * 1e3)
+                per_period[label].append((full - first) / ((REPEAT - 1) * periods) * 1e3)
                 if not same_messages(out, messages):
                     raise SystemExit(f"the bag of {label} does not hold the input's messages")
-    _, _, _, periods, _, messages, _ = fed[trees[-1][0]]
-    print(f"{args.bag.name}: {periods} periods, {len(messages) / periods:.1f} messages per period; "
+    _, _, _, periods, messages, _ = fed[trees[-1][0]]
+    print(f"{args.bag.name} x {REPEAT}: {periods} periods, {len(messages) / periods / REPEAT:.1f} messages per period; "
           f"load average {os.getloadavg()[0]:.1f}")
     for label, values in per_period.items():
         print(f"{label}: bag writer child {min(values):.4f} ms per period (min; median {statistics.median(values):.4f});"

@@ -1,8 +1,8 @@
 """A bag writer in a process of its own, fed through a pipe: a 1 kHz loop hands over bytes and never waits.
 
-Why: writing one period into MCAP (seven `add_message` calls, zstd chunks, the file) costs ~120 us of Python
-per tick (bench/RESULTS_node.md).  In a thread of the node it holds the GIL that the loop thread needs to wake
-on time; in a process of its own it runs on the other core and the loop only pays one non-blocking `os.write`.
+Why: writing a period into MCAP (records, zstd chunks, indexes, the file) is Python work per tick.  In a thread
+of the node it holds the GIL that the loop thread needs to wake on time; in a process of its own it runs on the
+other core and the loop only pays one non-blocking `os.write` of one frame per period (bench/RESULTS.md).
 
 `RemoteBagWriter` has the interface of `mcap_writer.Ros2BagWriter` (add_topic, write, add_metadata, finish,
 path, message_counts), so `recording.open_topics` and `recording.write_sample` drive it unchanged, plus

@@ -84,7 +84,13 @@ class Plant:
     7. **Changes while running.** `set_axle_params` changes model parameters from the next step on; an axle
        whose |T_i| is above its new limit is set to it.  `reset` returns to the initial state and zeroes the
        counters.
-    8. **N = 1** is the same Plant.  With `contact=lewandowski.SingleAxleKernel()` it reproduces
+    8. **Cost per call.** `advance` may be called one publish period at a time (the live loop): with the
+       compiled loop its arrays are built once per set of constants and kept, and the state is copied between
+       them and the attributes only when the other side changed it, so a one-period call costs a few tens of
+       µs whatever N is (bench/bench_advance.py).  The attributes (`state`, `position`, `angles`, the counters)
+       always read as the newest values; assign them, do not change their lists in place.  Each call returns
+       fresh arrays (the samples of one call are views into one block of it).
+    9. **N = 1** is the same Plant.  With `contact=lewandowski.SingleAxleKernel()` it reproduces
        `solver.Simulator` bit for bit; with the default kernel (the coupled step) it agrees with it to
        round-off (docs/model.md, "The whole vehicle").
     """
