@@ -379,9 +379,9 @@ class Plant:
     def _loop_work(self, kernels):
         """The compiled loop's persistent arrays (see stick_loop: the state vector and `work_layout`), built
         once per set of constants and kept between calls: a live loop advances one period per call, and what
-        a call builds costs more than its ten steps.  The state lives in the work vector `f` between calls as
-        well as in the Python attributes; `_run_loop` copies it in only when Python changed it (`_loop_dirty`,
-        or an attribute that is no longer the object or value it copied out last) and out after each run."""
+        a call builds costs more than its ten steps.  Between compiled runs the state lives in the work vector
+        `f`; `_run_loop` copies it in only when Python changed it (`_loop_dirty`, set by the attributes'
+        setters and the Python steps), and the attributes copy it out when they are read (`_pull`)."""
         w = self._work
         if w is not None and w["kernels"] is kernels:
             if w["drive_obj"] is not self._drive:  # reset made a new Drive
