@@ -84,7 +84,13 @@ class Plant:
     7. **Changes while running.** `set_axle_params` changes model parameters from the next step on; an axle
        whose |T_i| is above its new limit is set to it.  `reset` returns to the initial state and zeroes the
        counters.
-    8. **N = 1** is the same Plant.  With `contact=lewandowski.SingleAxleKernel()` it reproduces
+    8. **Cost per call.** `advance` may be called one publish period at a time (the live loop): with the
+       compiled loop its arrays are built once per set of constants and kept, and the state is copied between
+       them and the attributes only when the other side changed it, so a one-period call costs a few tens of
+       µs whatever N is (bench/bench_advance.py).  The attributes (`state`, `position`, `angles`, the counters)
+       always read as the newest values; assign them, do not change their lists in place.  Each call returns
+       fresh arrays (the samples of one call are views into one block of it).
+    9. **N = 1** is the same Plant.  With `contact=lewandowski.SingleAxleKernel()` it reproduces
        `solver.Simulator` bit for bit; with the default kernel (the coupled step) it agrees with it to
        round-off (docs/model.md, "The whole vehicle").
     """
@@ -380,9 +386,9 @@ class Plant:
     def _loop_work(self, kernels):
         """The compiled loop's persistent arrays (see stick_loop: the state vector and `work_layout`), built
         once per set of constants and kept between calls: a live loop advances one period per call, and what
-        a call builds costs more than its ten steps.  The state lives in the work vector `f` between calls as
-        well as in the Python attributes; `_run_loop` copies it in only when Python changed it (`_loop_dirty`,
-        or an attribute that is no longer the object or value it copied out last) and out after each run."""
+        a call builds costs more than its ten steps.  Between compiled runs the state lives in the work vector
+        `f`; `_run_loop` copies it in only when Python changed it (`_loop_dirty`, set by the attributes'
+        setters and the Python steps), and the attributes copy it out when they are read (`_pull`)."""
         w = self._work
         if w is not None and w["kernels"] is kernels:
             if w["drive_obj"] is not self._drive:  # reset made a new Drive
