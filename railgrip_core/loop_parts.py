@@ -1,7 +1,7 @@
 """Parts that any compiled loop of `Plant.advance` runs around its contact law's step (numba-compilable).
 
 `drive_step` is the compiled twin of `drive.Drive.step` for one physics step, `book_step` of `Plant._general`'s
-bookkeeping after the law's step, and `write_sample` of the sampling at a period's end in `Plant.advance` (with `Plant.current_grips`' adhesion limit); the loops compile them with
+bookkeeping after the law's step, `end_step` (with `write_sample`) of the wheel angles and the sampling at a period's end in `Plant.advance` (with `Plant.current_grips`' adhesion limit); the loops compile them with
 numba (`polach_loop`), and tests/test_polach_loop.py holds the runs through them to the pure-Python path bit
 for bit.  The arrays are those of `stick_loop`: the state vector sv = [v, x, body impulse, omega_1..N, T_1..N,
 angle_1..N, wheel impulse_1..N] and the drive vector [on, limited, M_max, P_max, end weight, mean weight].
@@ -13,8 +13,8 @@ import os
 
 
 def compile_in(namespace: dict, inlined, called, entries) -> dict:
-    """Compile a loop module's functions with numba in place: `inlined` (inlined into their callers), `called`
-    (compiled on their own) replaced in `namespace` (the module's globals, through which compiled callers
+    """Compile a loop module's functions with numba in place: the PARTS, `inlined` (inlined into their
+    callers) and `called` (compiled on their own) replaced in `namespace` (the module's globals, through which compiled callers
     resolve them), then {name: compiled} of `entries`.  {} when numba is missing or RAILGRIP_NUMBA=0 (the
     pure-Python path runs).  Compiled code is cached next to the module (numba's cache=True)."""
     if os.environ.get("RAILGRIP_NUMBA", "1") == "0":
@@ -25,11 +25,26 @@ def compile_in(namespace: dict, inlined, called, entries) -> dict:
         return {}
     inline = numba.njit(cache=True, nogil=True, inline="always")
     jit = numba.njit(cache=True, nogil=True)
+    namespace.update(compiled_parts(jit))
     for name in inlined:
         namespace[name] = inline(namespace[name])
     for name in called:
         namespace[name] = jit(namespace[name])
     return {name: namespace[name] if name in called else jit(namespace[name]) for name in entries}
+
+
+PARTS = ("drive_step", "book_step", "write_sample", "end_step")
+_COMPILED_PARTS: dict = {}
+
+
+def compiled_parts(jit) -> dict:
+    """{name: compiled} of this module's PARTS, compiled once with `jit` in this module's own globals, through
+    which they call each other (`end_step` calls `write_sample`); a loop module puts them in its globals."""
+    if not _COMPILED_PARTS:
+        for name in PARTS:
+            globals()[name] = jit(globals()[name])
+            _COMPILED_PARTS[name] = globals()[name]
+    return _COMPILED_PARTS
 
 
 def drive_step(drive, demands, k, sv, applied, drive_torque):
@@ -116,3 +131,21 @@ def write_sample(sv, applied, k, k_out, t0s, load_transfer, has_transfer, min_sh
         acc[2, i] = 0.0
     out_v[k_out] = sv[0]
     out_x[k_out] = sv[1]
+
+
+def end_step(sv, applied, k, k_out, countdown, sample, steps_per_sample, record_angles, step_angle, t0s,
+             load_transfer, has_transfer, min_share, period, acc, totals, out_w, out_T, out_angle, out_M,
+             out_adhesion, out_slip, out_flags, out_v, out_x):
+    """The end of step k in a loop: the wheel angles for the tooth wheels (`record_angles`), and at a period's
+    end, when the loop samples (`sample`), sample row k_out (`write_sample`); returns (countdown, k_out)."""
+    if record_angles:
+        ang0 = 3 + 2 * t0s.shape[0]
+        for i in range(t0s.shape[0]):
+            step_angle[k, i] = sv[ang0 + i]
+    countdown -= 1
+    if countdown == 0 and sample:
+        write_sample(sv, applied, k, k_out, t0s, load_transfer, has_transfer, min_share, period, acc, totals,
+                     out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags, out_v, out_x)
+        k_out += 1
+        countdown = steps_per_sample
+    return countdown, k_out

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .loop_parts import book_step, compile_in, drive_step, write_sample
+from .loop_parts import book_step, compile_in, drive_step, end_step
 from .polach import creep_force_rates, falling
 from .polach_step import BISECTIONS, D, FORCE_BOUND, GAMMA, MAX_LOAD_PASSES, MAX_NEWTON, NEWTON_TOLERANCE, W
 from .solver import _coulomb
@@ -41,7 +41,7 @@ def _build() -> dict:
         # the scalar leaves inlined by numba (~10 % faster); inlining the stages too compiles for minutes.  The
         # helpers come first: the compiled callers resolve them through this module's globals.
         _COMPILED = compile_in(globals(), inlined=("creep_force_rates", "falling", "_coulomb", "_resistance"),
-                               called=("drive_step", "book_step", "write_sample", "_rates", "_shares", "_stage_newton",
+                               called=("_rates", "_shares", "_stage_newton",
                                        "_wheel_root", "_body_residual", "_stage_bracketed", "_stage",
                                        "_solve_with_load", "polach_step"),
                                entries=("run_polach", "polach_step"))
@@ -343,13 +343,8 @@ def run_polach(axles, body, sv, demands, applied, drive, drive_torque, t0s, load
                     ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, slipping_o, scalars)
         n_onsets = book_step(sv, acc, onset_buf, n_onsets, step_base + k, dt, v, scalars, ws_in, ws_o, Ts_o,
                              slip_o, wimp_o, ev_o, first_o, slipping_o)
-        if record_angles:
-            for i in range(n_axles):
-                step_angle[k, i] = sv[ang0 + i]
-        countdown -= 1
-        if countdown == 0 and sample:
-            write_sample(sv, applied, k, k_out, t0s, load_transfer, has_transfer, min_share, period, acc, totals,
-                         out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags, out_v, out_x)
-            k_out += 1
-            countdown = steps_per_sample
+        countdown, k_out = end_step(sv, applied, k, k_out, countdown, sample, steps_per_sample, record_angles,
+                                     step_angle, t0s, load_transfer, has_transfer, min_share, period, acc,
+                                     totals, out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags,
+                                     out_v, out_x)
     return k1, countdown, k_out, n_onsets

@@ -27,6 +27,9 @@ import os
 
 import numpy as np
 
+from . import loop_parts
+from .loop_parts import book_step, drive_step, end_step
+
 _COMPILED = None  # {name: compiled function} once built; {} when numba is missing or switched off
 
 
@@ -40,6 +43,7 @@ def _build() -> dict:
             except ImportError:
                 return _COMPILED
             jit = numba.njit(cache=True, nogil=True)
+            globals().update(loop_parts.compiled_parts(jit))  # the parts it shares with the other laws' loops
             # the helpers first: the compiled callers resolve them through this module's globals
             for name in ("_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset", "slip_step",
                          "_stick_closed_form", "run_sticking", "_block_sum", "_pairwise_sum"):
@@ -102,29 +106,9 @@ def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, lo
     ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o = (np.empty(n_axles), np.empty(n_axles), np.empty(n_axles),
                                                  np.empty(n_axles), np.empty(n_axles), np.empty(n_axles))
     scalars = np.empty(2)
-    drive_on, limited, m_max, p_max, end_w, mean_w = drive[0] != 0.0, drive[1] != 0.0, drive[2], drive[3], drive[4], drive[5]
     for k in range(k0, k1):
-        # --- the drive: compiled twin of drive.Drive.step (tests/test_vehicle.py holds them bit for bit) -----
-        if drive_on:
-            for i in range(n_axles):
-                d = demands[k, i]
-                if limited:
-                    cap = m_max
-                    if p_max > 0.0:
-                        w = sv[w0 + i]
-                        speed = w if w >= 0.0 else -w
-                        if speed > 0.0 and speed * cap > p_max:
-                            cap = p_max / speed
-                    if d > cap:
-                        d = cap
-                    elif d < -cap:
-                        d = -cap
-                m = drive_torque[i]
-                applied[k, i] = d + (m - d) * mean_w
-                drive_torque[i] = d + (m - d) * end_w
-        else:
-            for i in range(n_axles):
-                applied[k, i] = demands[k, i]
+        # the drive: compiled twin of drive.Drive.step (tests/test_vehicle.py holds them bit for bit)
+        drive_step(drive, demands, k, sv, applied, drive_torque)
         v = sv[0]
         # an axle may reach a track edge in this step: Plant._track_step splits it
         if sv[1] + dt * (2.0 * abs(v) + 1.0) >= min_edge:
@@ -155,51 +139,13 @@ def run_sticking(axles, body, sv, demands, applied, drive, drive_torque, t0s, lo
             if not slip_step(axc, body, v, ws_in, Ts_in, torques, t0s, t01s, load_transfer, has_transfer,
                              min_share, simultaneous, dt, ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, scalars):
                 return k, countdown, k_out, n_onsets  # it leaves slip_step's case: vehicle_step in Python
-            v_end = scalars[0]
-            for i in range(n_axles):
-                if slip_o[i] != 0.0:
-                    acc[0, i] += slip_o[i]
-                    acc[2, i] = 1.0
-                if ev_o[i] != 0.0:
-                    acc[1, i] += ev_o[i]
-                    onset_buf[n_onsets, 0] = i
-                    onset_buf[n_onsets, 1] = ((step_base + k) + 0.0 + first_o[i] * dt / dt) * dt
-                    n_onsets += 1
-                sv[imp0 + i] += wimp_o[i]
-                sv[ang0 + i] += 0.5 * dt * (ws_in[i] + ws_o[i])
-                sv[w0 + i] = ws_o[i]
-                sv[t0 + i] = Ts_o[i]
-            sv[2] += scalars[1]
-            sv[1] += 0.5 * dt * (v + v_end)
-            sv[0] = v_end
-            effort = _effort(Ts_o)
-        if record_angles:
-            for i in range(n_axles):
-                step_angle[k, i] = sv[ang0 + i]
-        countdown -= 1
-        if countdown == 0 and sample:
-            for i in range(n_axles):
-                out_w[k_out, i] = sv[w0 + i]
-                out_T[k_out, i] = sv[t0 + i]
-                out_angle[k_out, i] = sv[ang0 + i]
-                out_M[k_out, i] = applied[k, i]
-                limit = t0s[i]  # Plant.current_grips: T0 at the load of the end forces
-                if has_transfer:
-                    q = 1.0 + load_transfer[i] * effort
-                    limit = limit * (q if q > min_share else min_share)
-                out_adhesion[k_out, i] = limit
-                out_slip[k_out, i] = acc[0, i] / period
-                if acc[2, i] != 0.0:
-                    out_flags[k_out, i] = 1
-                totals[0, i] += acc[0, i]
-                totals[1, i] += acc[1, i]
-                acc[0, i] = 0.0
-                acc[1, i] = 0.0
-                acc[2, i] = 0.0
-            out_v[k_out] = sv[0]
-            out_x[k_out] = sv[1]
-            k_out += 1
-            countdown = steps_per_sample
+            # Plant._general's bookkeeping; a slip distance is the slip flag of this law
+            n_onsets = book_step(sv, acc, onset_buf, n_onsets, step_base + k, dt, v, scalars, ws_in, ws_o, Ts_o,
+                                 slip_o, wimp_o, ev_o, first_o, slip_o)
+        countdown, k_out = end_step(sv, applied, k, k_out, countdown, sample, steps_per_sample, record_angles,
+                                     step_angle, t0s, load_transfer, has_transfer, min_share, period, acc,
+                                     totals, out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags,
+                                     out_v, out_x)
     return k1, countdown, k_out, n_onsets
 
 
