@@ -98,7 +98,7 @@ def test_inspect_shows_the_recorded_vehicle_as_a_short_table():
 
 
 def test_the_vehicle_table_lists_what_each_axle_overrides():
-    from railgrip_core.vehicle_report import vehicle_table
+    from railgrip_core.report import vehicle_table
 
     params = {"adhesion_force": 22000.0, "wheel_radius": 0.42}
     record = {"mass": 86000.0, "axles": [
