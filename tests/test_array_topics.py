@@ -11,7 +11,6 @@ import yaml
 
 from conftest import REPO
 from railgrip_core import cdr, msgdefs
-from railgrip_core.bag import read_bag
 from railgrip_core.batch import vehicle_provenance
 from railgrip_core.command_rule import array_refusal
 from railgrip_core.mcap_writer import Ros2BagWriter
@@ -22,7 +21,7 @@ from railgrip_core.scenario import scenario_from_doc, simulate_vehicle
 from railgrip_core.testing import assert_matches_resimulation
 from railgrip_core.topics import (ALL_AXLES, AXLE_TOPICS, COMMANDS_TOPIC, FLOAT64_ARRAY_TYPE, UINT8_ARRAY_TYPE,
                                   find_vehicles, vehicle_outputs, vehicle_topics)
-from railgrip_core.vehicle_report import vehicle_reports
+from railgrip_core.report import report
 
 WET = REPO / "config" / "scenarios" / "emu_full_wet_patch.yaml"
 ARRAY_TYPES = ["std_msgs/msg/Float64MultiArray", "std_msgs/msg/UInt8MultiArray", "std_msgs/msg/MultiArrayLayout",
@@ -151,7 +150,7 @@ def test_a_bag_of_arrays_loads_inspects_and_resimulates_like_the_per_axle_bag(sa
             np.testing.assert_array_equal(getattr(run.axle(k), field), getattr(reference.axle(k), field),
                                           err_msg=f"axle {k} {field}")
     np.testing.assert_array_equal(run.measured_vehicle_speed, reference.measured_vehicle_speed)
-    assert vehicle_reports(read_bag(path)) == vehicle_reports(read_bag(tmp_path / "per_axle.mcap"))
+    assert report(str(path))["vehicles"] == report(str(tmp_path / "per_axle.mcap"))["vehicles"]
     assert assert_matches_resimulation(run) == "scenario"
 
 
