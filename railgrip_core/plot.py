@@ -26,7 +26,7 @@ from .analysis import paper_threshold_axle, quasi_static_threshold, vibration_in
 from .bag import BagRecoveryWarning, read_bag
 from .errors import BagError, RailgripError
 from .params import GRIP_FIELDS, ModelParams
-from .report import run_places
+from .report import paper_law_run, run_places
 from .runs import Run, RunWarning, load_run
 
 ZOOM = 0.1  # [s] shown of the first vibration interval
@@ -87,7 +87,8 @@ def figure(run: Run):
         ax[3].plot(t, a.applied_torque * 1e-3, lw=0.8, color=colour, label=f"applied M{name}")
         slipping = a.slip_state.astype(bool)
         ax[4].plot(t[slipping], np.full(int(slipping.sum()), a.k), "|", color=colour, ms=8)
-    if params is not None and all(None not in (getattr(p, k) for k in GRIP_FIELDS) for p in params):
+    if (params is not None and paper_law_run(run.provenance)
+            and all(None not in (getattr(p, k) for k in GRIP_FIELDS) for p in params)):
         # the paper's law's levels (under Polach's law the grip constants are not parameters)
         _levels(ax[0], [p.sliding_force * 1e-3 for p in params], "T01", "grey", ":")
         _levels(ax[3], [paper_threshold_axle(p) * 1e-3 for p in params], "paper M0 (axle)", "k", "--")

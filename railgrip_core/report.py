@@ -65,6 +65,21 @@ def runs_of_bag(path: str, bag: BagRun) -> tuple[list[BagRunEntry], list[str]]:
     return entries, notes
 
 
+def paper_law_run(provenance) -> bool:
+    """Whether a run's contact is the paper's law on every axle (its recorded `contact` names no other model):
+    only then are the paper's M0, the quasi-static threshold and T01 levels of that run."""
+    contact = provenance.get("contact") if isinstance(provenance, dict) else None
+    if isinstance(contact, str):
+        try:
+            contact = json.loads(contact)
+        except ValueError:
+            return True
+    if not isinstance(contact, dict):
+        return True
+    blocks = contact.get("axles") if isinstance(contact.get("axles"), list) else [contact]
+    return all(not isinstance(b, dict) or b.get("model", "lewandowski") == "lewandowski" for b in blocks)
+
+
 def report(path: str) -> dict:
     """Everything `inspect` prints, as plain data."""
     with warnings.catch_warnings(record=True) as caught:
@@ -98,7 +113,8 @@ def report(path: str) -> dict:
     changes = {k: v for k, v in bag.metadata.items() if k.startswith(PROVENANCE + ".")}
     if changes:
         out["parameter_changes"] = changes
-    if params is not None and None not in (getattr(params, k) for k in GRIP_FIELDS):  # the paper's law's thresholds
+    if (params is not None and None not in (getattr(params, k) for k in GRIP_FIELDS)
+            and paper_law_run(out.get("provenance"))):  # the paper's law's thresholds
         out["thresholds"] = {"paper_M0_motor_Nm": paper_threshold_motor(params),
                              "paper_M0_axle_Nm": paper_threshold_axle(params),
                              "quasi_static_axle_Nm": quasi_static_threshold(params)}

@@ -159,3 +159,28 @@ def test_plot_bag_writes_the_figure_of_either_layout(tmp_path):
         plot_bag(bag, str(png))
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
         png.unlink()
+
+
+def test_a_polach_bag_gets_no_paper_thresholds_in_its_report_or_figure(tmp_path):
+    """Under Polach's law the paper's M0, quasi-static threshold and T01 say nothing about the run, even when
+    its parameter file carries the paper's grip constants (ignored by that law): neither path shows them."""
+    from railgrip_core.batch import run_to_bag
+    from railgrip_core.plot import figure
+    from railgrip_core.scenario import scenario_from_doc
+
+    doc = {"parameters": str(REPO / "config" / "emu_bo2222bo.yaml"), "duration": 0.5,
+           "torque": [[0.0, 0.0], [0.5, 20000.0]],
+           "contact": {"model": "polach", "preset": "wet", "contact_stiffness": 2.08575e13,
+                       "semi_axes": [0.006, 0.006]}}
+    scenario = scenario_from_doc(doc, REPO / "config")
+    path = str(tmp_path / "polach.mcap")
+    run_to_bag(scenario, path)
+    rep = report(path)
+    assert rep["provenance"]["params"]["sliding_force"] is not None  # the constants are there, and ignored
+    assert "thresholds" not in rep and not any(line.startswith("thresholds:") for line in text(rep))
+    fig = figure(load_run(path))
+    try:
+        labels = {label for ax in fig.axes for label in lines_of(ax)}
+        assert {"T", "applied M"} <= labels and not labels & {"T01", "paper M0 (axle)", "quasi-static"}
+    finally:
+        matplotlib.pyplot.close(fig)
