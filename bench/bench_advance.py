@@ -37,7 +37,7 @@ BLOCK = 200  # calls per timed block
 
 def _scenario(case: str):
     import yaml
-    from railgrip_core.scenario import scenario_from_doc
+    from railgrip_core.runs.scenario import scenario_from_doc
     path = SCENARIOS / ("control/emu_wet_observer.yaml" if case == "sensors4" else "emu_full_wet_patch.yaml")
     doc = yaml.safe_load(path.read_text())
     doc.pop("controller", None)
@@ -49,7 +49,7 @@ def _scenario(case: str):
 
 def measure(case: str, seconds: float) -> list[tuple[float, float]]:
     """(wall, CPU) µs per period of each block of BLOCK periods, after one warm-up second."""
-    from railgrip_core.scenario import make_plant
+    from railgrip_core.runs.scenario import make_plant
     scenario = _scenario(case)
     plant = make_plant(scenario)
     per = scenario.steps_per_sample

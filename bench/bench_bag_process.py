@@ -1,4 +1,4 @@
-"""Benchmark: CPU of the bag writer child (`python -m railgrip_core.bag_process`) per publish period, fed the
+"""Benchmark: CPU of the bag writer child (`python -m railgrip_core.bagio.bag_process`) per publish period, fed the
 frames of a recorded 4-axle run through its pipe as the sim node hands them over (`RemoteBagWriter.write_period`
 once per period with every message of one log time, in the bag's order).  With --tree OLD the child of another
 source tree is fed the frames that tree's own `write_period` makes, in turn with this one (OLD, NEW, OLD, NEW).
@@ -35,8 +35,8 @@ REPEAT = 4
 def make_stream(bag: Path, out: Path) -> None:
     """Write to `out` (pickle): the topic frames, the message frames and the periods of `bag` as this tree's
     `RemoteBagWriter` hands them to its child, the messages, and write_period's µs per period."""
-    from railgrip_core.bag import bag_topics, iter_messages
-    from railgrip_core.bag_process import RemoteBagWriter
+    from railgrip_core.bagio.bag import bag_topics, iter_messages
+    from railgrip_core.bagio.bag_process import RemoteBagWriter
     topics = bag_topics(bag)
     sender = object.__new__(RemoteBagWriter)  # its framing only: no child, the bytes stay in the backlog
     sender.__dict__.update(_backlog=bytearray(), _heads={}, _lock=threading.Lock(), _finished=False,
@@ -85,7 +85,7 @@ def streams(tree: Path, bag: Path, tmp: str):
 def child_cpu(tree: Path, data: bytes, out: Path) -> float:
     """User + system CPU [s] of one bag writer child of `tree` fed `data`."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    proc = subprocess.Popen([sys.executable, "-m", "railgrip_core.bag_process", str(out), str(256 * 1024), "0.5"],
+    proc = subprocess.Popen([sys.executable, "-m", "railgrip_core.bagio.bag_process", str(out), str(256 * 1024), "0.5"],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, cwd=tree, env=env)
     proc.stdout.readline()  # the file is open
     proc.stdin.write(data)
@@ -100,7 +100,7 @@ def child_cpu(tree: Path, data: bytes, out: Path) -> float:
 
 def same_messages(path: Path, messages: list) -> bool:
     sys.path.insert(0, str(REPO))
-    from railgrip_core.bag import iter_messages
+    from railgrip_core.bagio.bag import iter_messages
     return [(m.topic, m.log_time_ns, m.data) for m in iter_messages(path)] == messages
 
 

@@ -4,7 +4,7 @@ Run from the repository root:  python bench/bench_bag_write.py [--periods N]
 
 The legacy layout writes 7 messages a period (six state topics and /clock); the vehicle layout of N axles writes
 7N + 5 (six per axle, the measured wheel speeds, vehicle speed and position, the measured speed, joint_states and
-/clock; `railgrip_core.recording`).  Both through the same `Ros2BagWriter`, in the same process, best of 3, on
+/clock; `railgrip_core.bagio.recording`).  Both through the same `Ros2BagWriter`, in the same process, best of 3, on
 samples of random values (the values do not change the cost).  Printed: microseconds per period, the ratio to the
 legacy baseline and the real-time factor the writing alone would allow at a 1 kHz publish rate.
 
@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from railgrip_core.mcap_writer import Ros2BagWriter
-from railgrip_core.recording import open_topics, open_vehicle_topics, write_samples, write_vehicle_samples
-from railgrip_core.solver import Samples
-from railgrip_core.vehicle_samples import VehicleSamples
+from railgrip_core.bagio.mcap_writer import Ros2BagWriter
+from railgrip_core.bagio.recording import open_topics, open_vehicle_topics, write_samples, write_vehicle_samples
+from railgrip_core.model.solver import Samples
+from railgrip_core.model.vehicle_samples import VehicleSamples
 
 PERIOD_NS = 1_000_000  # 1 kHz
 

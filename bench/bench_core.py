@@ -43,7 +43,7 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from railgrip_core.scenario import load_scenario, simulate  # noqa: E402
+from railgrip_core.runs.scenario import load_scenario, simulate  # noqa: E402
 
 SCENARIO = load_scenario(ROOT / "config" / "scenarios" / "paper_emu.yaml")
 P = SCENARIO.params

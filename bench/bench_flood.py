@@ -36,7 +36,7 @@ import sys, time
 import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64
-from railgrip_core import cdr
+from railgrip_core.bagio import cdr
 from railgrip_ros.conversions import COMMAND_QOS
 rate, seconds = float(sys.argv[1]), float(sys.argv[2])
 rclpy.init()
@@ -76,7 +76,7 @@ def main() -> int:
     from domain import ros_env  # bench/domain.py: a ROS_DOMAIN_ID no test run or benchmark holds
 
     env = ros_env()
-    from railgrip_core.bag import read_bag
+    from railgrip_core.bagio.bag import read_bag
 
     tmp = tempfile.TemporaryDirectory(prefix="railgrip_flood_")
     bag = Path(tmp.name) / "flood.mcap"

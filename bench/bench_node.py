@@ -89,7 +89,7 @@ import sys, threading, time
 import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64
-from railgrip_core import cdr
+from railgrip_core.bagio import cdr
 from railgrip_ros.conversions import COMMAND_QOS, STATE_QOS
 from railgrip_ros.realtime import raise_threads
 prio = int(sys.argv[1])
@@ -201,8 +201,8 @@ def main() -> int:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
-    from railgrip_core import cdr
-    from railgrip_core.bag import read_bag
+    from railgrip_core.bagio import cdr
+    from railgrip_core.bagio.bag import read_bag
 
     tmp = tempfile.TemporaryDirectory(prefix="railgrip_bench_")
     bag = Path(tmp.name) / "bench.mcap"

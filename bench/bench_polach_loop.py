@@ -19,8 +19,8 @@ import dataclasses
 import os
 import time
 
-from railgrip_core.plant import Plant
-from railgrip_core.scenario import load_scenario, simulate_vehicle
+from railgrip_core.model.plant import Plant
+from railgrip_core.runs.scenario import load_scenario, simulate_vehicle
 
 
 def best_of(scenario, repeats: int, reference: bool) -> float:

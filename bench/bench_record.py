@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def one_run(env: dict, folder: Path, k: int, seconds: float, tree: str | None) -> dict:
-    from railgrip_core.bag import read_bag
+    from railgrip_core.bagio.bag import read_bag
 
     bag = folder / f"rec_{k}.mcap"
     sim = subprocess.Popen([sys.executable, "-m", "railgrip_ros.cli", "sim", "--params",

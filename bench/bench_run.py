@@ -60,7 +60,7 @@ def scenario_file(tmp: Path, n_axles: int, rate: float, seconds: float, controll
 
 
 def _role(cmdline: list[str]) -> str | None:
-    if "railgrip_core.bag_process" in cmdline:
+    if "railgrip_core.bagio.bag_process" in cmdline:
         return "bag"
     if "railgrip_ros.cli" in cmdline:
         i = cmdline.index("railgrip_ros.cli")
@@ -127,7 +127,7 @@ def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, array
 
 def last_diagnostics(bag: Path) -> dict[str, str]:
     """The sim's last /diagnostics values in the bag ({} if none can be read)."""
-    from railgrip_core.bag import read_bag
+    from railgrip_core.bagio.bag import read_bag
     try:
         diag = read_bag(bag, topics=["/diagnostics"], require_railgrip=False).topics.get("/diagnostics")
     except Exception:  # a benchmark prints what it has

@@ -37,7 +37,7 @@ import math, signal, sys, time
 import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64
-from railgrip_core import cdr
+from railgrip_core.bagio import cdr
 from railgrip_ros.conversions import COMMAND_QOS
 rate = float(sys.argv[1])
 stop = []
@@ -96,8 +96,8 @@ def main() -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from railgrip_core import cdr
-    from railgrip_core.bag import read_bag
+    from railgrip_core.bagio import cdr
+    from railgrip_core.bagio.bag import read_bag
 
     tmp = tempfile.TemporaryDirectory(prefix="railgrip_soak_")
     bag = Path(args.keep) if args.keep else Path(tmp.name) / "soak.mcap"

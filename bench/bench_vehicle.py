@@ -1,4 +1,4 @@
-"""Benchmark: the whole vehicle (4 axles, railgrip_core.plant) against the single-axle run, in one process.
+"""Benchmark: the whole vehicle (4 axles, railgrip_core.model.plant) against the single-axle run, in one process.
 
 Run from the repository root:  python bench/bench_vehicle.py [--quick] [--repeat N]
 
@@ -11,7 +11,7 @@ Measured in one run (figures and findings: bench/RESULTS.md, "Vehicle (batch)"):
 4. config/scenarios/emu_full_load_transfer.yaml: the whole EMU with axle load transfer.
 
 Each vehicle case runs twice: with the all-adhering steps through the numba-compiled loop
-(railgrip_core.stick_loop, when numba is installed) and through the pure-Python path; both give the same bits
+(railgrip_core.model.stick_loop, when numba is installed) and through the pure-Python path; both give the same bits
 (tests/test_vehicle.py).  Every figure is simulated seconds per wall second at the default step (10 kHz), best
 of N runs, with the CPU seconds of the process beside it, and the ratio to the single-axle run measured in the
 same process.  The compiled loop's one-off cost (compiling it, or loading it from numba's cache) is timed
@@ -36,9 +36,9 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from railgrip_core import stick_loop  # noqa: E402
-from railgrip_core.plant import Plant  # noqa: E402
-from railgrip_core.scenario import load_scenario, scenario_from_doc, simulate, simulate_vehicle  # noqa: E402
+from railgrip_core.model import stick_loop  # noqa: E402
+from railgrip_core.model.plant import Plant  # noqa: E402
+from railgrip_core.runs.scenario import load_scenario, scenario_from_doc, simulate, simulate_vehicle  # noqa: E402
 
 SCENARIOS = ROOT / "config" / "scenarios"
 EMU_AXLES = [{"position": 0.0}, {"position": 2.5}, {"position": 68.0}, {"position": 70.5}]  # as the EMU files

@@ -47,8 +47,8 @@ def measure_node(node, q, seconds: float, vehicle: bool, tmp: Path, label: str, 
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64
 
-    from railgrip_core import cdr
-    from railgrip_core.topics import axle_topic, command_topic
+    from railgrip_core.bagio import cdr
+    from railgrip_core.bagio.topics import axle_topic, command_topic
 
     n = 4 if vehicle else 1
     ns = f"b_{label}"
@@ -127,7 +127,7 @@ def publish_cost(node, q) -> tuple[float, float]:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from railgrip_core import cdr
+    from railgrip_core.bagio import cdr
     f = node.create_publisher(Float64, "bench_cost_f", q)
     j = node.create_publisher(JointState, "bench_cost_j", q)
     fb = cdr.encode_float64(1.0)
@@ -149,12 +149,12 @@ def tick_parts() -> dict[str, float]:
     single axle and vehicle (the same vehicle as the node's)."""
     import yaml
 
-    from railgrip_core.params import load_params_file
-    from railgrip_core.plant import Plant
-    from railgrip_core.recording import sample_payloads, vehicle_sample_payloads
-    from railgrip_core.scenario import scenario_from_doc
-    from railgrip_core.solver import REST, Simulator
-    from railgrip_core.vehicle import rest_state
+    from railgrip_core.model.params import load_params_file
+    from railgrip_core.model.plant import Plant
+    from railgrip_core.bagio.recording import sample_payloads, vehicle_sample_payloads
+    from railgrip_core.runs.scenario import scenario_from_doc
+    from railgrip_core.model.solver import REST, Simulator
+    from railgrip_core.model.vehicle import rest_state
 
     params = load_params_file(REPO / "config" / "emu_bo2222bo.yaml")
     doc = yaml.safe_load(VEHICLE.read_text())

@@ -23,8 +23,8 @@ LOOKAHEAD = 20  # publish periods of commands the driver keeps ahead of /clock (
 
 
 def nodes(context):
-    from railgrip_core.params import NODE_NAME
-    from railgrip_core.scenario import load_scenario
+    from railgrip_core.model.params import NODE_NAME
+    from railgrip_core.runs.scenario import load_scenario
     from railgrip_ros.run import params_document
 
     scenario_file = os.path.abspath(LaunchConfiguration("scenario").perform(context))

@@ -1,6 +1,6 @@
 """pytest plugin `railgrip` (entry point ``pytest11``): run a test once per recorded bag.
 
-Two ways to choose the bags, both giving the fixture ``railgrip_bag`` (a `railgrip_core.runs.Run`) and
+Two ways to choose the bags, both giving the fixture ``railgrip_bag`` (a `railgrip_core.runs.run.Run`) and
 ``railgrip_bag_path`` (its path), one test per bag, the file name as the test id::
 
     @pytest.mark.railgrip_bags("bags/*.mcap")          # globs, relative to the rootdir (where pytest.ini /
@@ -90,11 +90,11 @@ def _railgrip_run_cache() -> dict:
 
 @pytest.fixture
 def railgrip_bag(railgrip_bag_path: Path, _railgrip_run_cache: dict):
-    """The bag of this test instance as a `railgrip_core.runs.Run` (read once per session and path)."""
+    """The bag of this test instance as a `railgrip_core.runs.run.Run` (read once per session and path)."""
     from .errors import BagError
-    from .runs import load_run
+    from .runs.run import load_run
 
-    from .bag import BagRecoveryWarning
+    from .bagio.bag import BagRecoveryWarning
 
     key = os.path.realpath(railgrip_bag_path)
     if key not in _railgrip_run_cache:

@@ -10,7 +10,7 @@ def test_paper_run():
     assert_vibrations_end(run, between=(5.7, 6.3))      # [s]
 ```
 
-A vehicle bag (several driven wheelsets, `railgrip_core.topics.vehicle_topics`) is tested per axle; axle 1 leads:
+A vehicle bag (several driven wheelsets, `railgrip_core.bagio.topics.vehicle_topics`) is tested per axle; axle 1 leads:
 
 ```python
 def test_leading_axle_meets_the_wet_patch_first():
@@ -25,12 +25,12 @@ Without `axle`, a single-axle run means its one axle; on a vehicle `assert_vibra
 slip on any axle and `assert_no_slip` means "no axle slips".
 
 Times are sim time [s]: a bag's log time is the sim time at the end of each publish period
-(`railgrip_core.recording`).  The loaded run is `railgrip_core.runs` (re-exported here), the analysis
-`railgrip_core.analysis`; this module only feeds it a run and words the failures so that they say what was
+(`railgrip_core.bagio.recording`).  The loaded run is `railgrip_core.runs.run` (re-exported here), the analysis
+`railgrip_core.runs.events`; this module only feeds it a run and words the failures so that they say what was
 found instead.
 
 Re-simulation (`resimulate`, `assert_matches_resimulation`) runs the core again from the bag's provenance with
-the bag's own record of the input: `railgrip_core.resim` (re-exported here) says which inputs are exact.
+the bag's own record of the input: `railgrip_core.runs.resim` (re-exported here) says which inputs are exact.
 """
 
 from __future__ import annotations
@@ -40,17 +40,17 @@ from typing import Mapping
 
 import numpy as np
 
-from .analysis import DEFAULT_MAX_GAP, Onset, VibrationInterval, quasi_static_threshold, slip_onset
-from .analysis import dominant_frequency as _dominant_frequency
-from .analysis import intervals_text as _intervals_text
-from .analysis import vibration_intervals as _vibration_intervals
-from .bag import BagRecoveryWarning
+from .runs.events import DEFAULT_MAX_GAP, Onset, VibrationInterval, quasi_static_threshold, slip_onset
+from .runs.events import dominant_frequency as _dominant_frequency
+from .runs.events import intervals_text as _intervals_text
+from .runs.events import vibration_intervals as _vibration_intervals
+from .bagio.bag import BagRecoveryWarning
 from .errors import BagError
-from .resim import (ZOH_TOLERANCES, compare_resimulation, input_used, parameter_changes, resimulate,
-                    resimulation_input)
+from .runs.resim import (ZOH_TOLERANCES, compare_resimulation, input_used, parameter_changes, resimulate,
+                         resimulation_input)
 # the loaded run lives with bag reading; re-exported here so `from railgrip_core.testing import load_run` works
-from .runs import Axle, Run, RunWarning, Series, load_run
-from .runs import where as _where
+from .runs.run import Axle, Run, RunWarning, Series, load_run
+from .runs.run import where as _where
 
 __all__ = [
     "Run", "Axle", "Series", "RunWarning", "load_run", "onset", "onset_time", "onset_torque", "axle_onsets",
@@ -308,7 +308,7 @@ def assert_vibrations_end(run: Run, between: tuple[float, float], max_gap: float
     return last.end
 
 
-# --- re-simulation (railgrip_core.resim) ---------------------------------------------------------------
+# --- re-simulation (railgrip_core.runs.resim) ---------------------------------------------------------------
 
 def assert_matches_resimulation(run: Run, input: str = "auto", tolerances: Mapping[str, float] | None = None
                                 ) -> str:

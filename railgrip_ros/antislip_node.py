@@ -26,7 +26,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from railgrip_core import cdr
+from railgrip_core.bagio import cdr
 from railgrip_core.control import controller_from_mapping
 from railgrip_core.control.online import OnlineLoop
 from railgrip_core.errors import ParameterError, RailgripError
@@ -92,7 +92,7 @@ def build(args) -> tuple[Any, dict]:
     node.pop("_parameters", None)
     if parameters:
         from railgrip_core.control import with_physical_constants
-        from railgrip_core.params import load_params_file
+        from railgrip_core.model.params import load_params_file
 
         vehicle = load_params_file(parameters)
         node.setdefault("wheel_radius", vehicle.wheel_radius)
@@ -165,7 +165,7 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, Float64MultiArray
 
-    from railgrip_core.topics import COMMANDS_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC
+    from railgrip_core.bagio.topics import COMMANDS_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC
 
     from .command_intake import take_all, taken_by_caller
     from .conversions import COMMAND_QOS, STATE_QOS, StartupError

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections import deque
 
-from railgrip_core.command_rule import clamp, hold_then_ramp, ramp_drop
+from railgrip_core.model.command_rule import clamp, hold_then_ramp, ramp_drop
 
 from .conversions import SequenceGaps
 
@@ -73,7 +73,7 @@ class AxleCommand:
         """Torque of each of the next n physics steps from sim time `first_ns`: the held command (clamped to
         `limit`, which may have been lowered since it came), or its ramp to zero at `ramp_rate` [N·m/s] once
         `timeout_ns` of sim time passed without a valid command (0 = never); `warn(text)` once per episode.
-        The rule is railgrip_core.command_rule's, shared with the closed loop and re-simulation."""
+        The rule is railgrip_core.model.command_rule's, shared with the closed loop and re-simulation."""
         def timed_out(i: int, m: float) -> None:
             if not self.timed_out:
                 self.timed_out = True

@@ -27,12 +27,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("railgrip_ros.run", "a scenario through DDS: sim + driver, recorded, onset summary"),
     "record": ("railgrip_ros.recorder", "record topics of the graph to an MCAP bag"),
     "play": ("railgrip_ros.player", "replay a bag onto the graph"),
-    "inspect": ("railgrip_core.inspect_cmd", "topics, counts, onset, vibrations and provenance of a bag"),
+    "inspect": ("railgrip_core.analysis.inspect_cmd", "topics, counts, onset, vibrations and provenance of a bag"),
     "antislip": ("railgrip_ros.antislip_node", "an anti-slip controller node: sensors/... and traction_demand in, "
                  "torque_cmd out"),
-    "simulate": ("railgrip_core.batch", "a scenario headless, as fast as possible, to a bag (no ROS)"),
+    "simulate": ("railgrip_core.runs.batch", "a scenario headless, as fast as possible, to a bag (no ROS)"),
     "sweep": ("railgrip_core.sweep.cli", "a parameter study: many headless runs on Dask, results.csv + map (no ROS)"),
-    "bench-control": ("railgrip_core.control.bench_cli", "an anti-slip controller on the benchmark family: a table "
+    "bench-control": ("railgrip_core.studies.bench_cli", "an anti-slip controller on the benchmark family: a table "
                       "per case and the spread (no ROS)"),
 }
 _NEEDS_ROS = {"sim", "drive", "run", "record", "play", "antislip"}
@@ -74,7 +74,7 @@ def sim_main(argv: list[str]) -> int:
         extra += ["--params-file", any_namespace(path, tmp.name)]
     if args.record:
         from railgrip_core.errors import OutputPathError
-        from railgrip_core.output_path import check_output_path
+        from railgrip_core.bagio.output_path import check_output_path
 
         try:  # here already, before ROS starts; the node checks record_path again, however it was given
             check_output_path(args.record, "--record", args.overwrite)
@@ -108,7 +108,7 @@ def any_namespace(path: str, folder: str) -> str:
 
     import yaml
 
-    from railgrip_core.params import NODE_NAME
+    from railgrip_core.model.params import NODE_NAME
 
     with open(path) as f:
         doc = yaml.safe_load(f)
@@ -129,7 +129,7 @@ def check_params_file(path: str) -> str | None:
     """Why rcl would refuse a params file, said plainly (rcl's own message is a parser trace); None if fine."""
     import yaml
 
-    from railgrip_core.params import NODE_NAME
+    from railgrip_core.model.params import NODE_NAME
 
     try:
         with open(path) as f:

@@ -12,7 +12,7 @@ import threading
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from railgrip_core.mcap_writer import qos_profile, qos_profiles_yaml
+from railgrip_core.bagio.mcap_writer import qos_profile, qos_profiles_yaml
 
 # Outputs at 1 kHz: reliable so a recorder on the graph loses nothing.  The writer's history is what a reader
 # whose DDS thread stalls can still get back (KEEP_LAST overwrites what it has not acknowledged): 1 s of a

@@ -1,6 +1,6 @@
 """`railgrip drive SCENARIO`: a separate node that publishes the scenario's torque profile on `torque_cmd`.
 
-A vehicle scenario (railgrip_core.scenario.VEHICLE_KEYS) has one demand per axle: axle k's (`torque`, the same
+A vehicle scenario (railgrip_core.runs.scenario.VEHICLE_KEYS) has one demand per axle: axle k's (`torque`, the same
 for all, or its `torque_per_axle` table) goes on `axle_<k>/torque_cmd` (`torque_cmd` for N = 1), or on the k-th
 `--topic` given (the hook for a node between driver and sim, e.g. an anti-slip controller).  `--arrays`: every
 axle's demand in one std_msgs/Float64MultiArray per period on `commands` (axle 1 first; the sim's all-axle
@@ -28,10 +28,10 @@ import struct
 import sys
 import time
 
-from railgrip_core import cdr
+from railgrip_core.bagio import cdr
 from railgrip_core.errors import RailgripError
-from railgrip_core.scenario import load_scenario
-from railgrip_core.topics import CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, command_topic
+from railgrip_core.runs.scenario import load_scenario
+from railgrip_core.bagio.topics import CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, command_topic
 
 from . import split_ros_args
 

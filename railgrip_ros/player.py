@@ -14,10 +14,10 @@ import sys
 import time
 import warnings
 
-from railgrip_core import cdr
-from railgrip_core.bag import BagRecoveryWarning, iter_messages
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.bag import BagRecoveryWarning, iter_messages
 from railgrip_core.errors import BagError
-from railgrip_core.topics import CLOCK_TOPIC, CLOCK_TYPE
+from railgrip_core.bagio.topics import CLOCK_TOPIC, CLOCK_TYPE
 
 from . import split_ros_args
 

@@ -3,7 +3,7 @@
 `railgrip record --out BAG [TOPIC ...] [--use-sim-time]` records topics of the graph the way `ros2 bag record`
 does: it finds them with get_topic_names_and_types (again every `--discover` seconds, so late publishers are
 picked up), subscribes raw with a QoS that matches the publishers, and stores each message's bytes in their
-exact CDR form (`railgrip_core.cdr.canonical`: rclpy pads small messages).  Without topics it records every
+exact CDR form (`railgrip_core.bagio.cdr.canonical`: rclpy pads small messages).  Without topics it records every
 topic but /rosout and /parameter_events.
 
 Log time is the receipt time: the wall clock (ns since the epoch) by default, the latest /clock with
@@ -11,7 +11,7 @@ Log time is the receipt time: the wall clock (ns since the epoch) by default, th
 with sim time; a bag of this command is comparable to it only with --use-sim-time.
 
 Ctrl-C and SIGTERM finish the file; so does a killed recorder (the bag is written by a process of its own,
-railgrip_core.bag_process, which finishes the file when its input ends).
+railgrip_core.bagio.bag_process, which finishes the file when its input ends).
 
 Losses: messages are taken in bursts (`drain`: the same rcl take as the executor's, without its ~0.1-0.5 ms of
 Python per callback; alone the executor took ~2000 messages/s on this machine, and the node publishes 7000/s),
@@ -27,10 +27,10 @@ import struct
 import sys
 import time
 
-from railgrip_core import cdr
-from railgrip_core.bag_process import RemoteBagWriter
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.bag_process import RemoteBagWriter
 from railgrip_core.errors import OutputPathError, RailgripError
-from railgrip_core.output_path import check_output_path
+from railgrip_core.bagio.output_path import check_output_path
 
 from . import split_ros_args
 

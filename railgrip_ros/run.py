@@ -15,7 +15,7 @@ torque: the ticks that waited count as late, and the ones after catch up with th
 The summary ends with the real-time factor the run kept (sim time / wall time from the first to the last
 period, the sim's `/diagnostics` value `run_real_time_factor`, also in the bag), a line of its own when a
 real-time run fell below 0.98, and exit status 1 when the sim stopped before the scenario's duration.
-A vehicle scenario (any of railgrip_core.scenario.VEHICLE_KEYS): the sim gets `vehicle_file` = the scenario and
+A vehicle scenario (any of railgrip_core.runs.scenario.VEHICLE_KEYS): the sim gets `vehicle_file` = the scenario and
 simulates the whole vehicle; the driver sends each axle's demand on `axle_<k>/torque_cmd`, in lock-step (a period
 runs when every axle has its command), and the summary is per axle.
 
@@ -46,10 +46,10 @@ import numpy as np
 import yaml
 
 from railgrip_core.errors import RailgripError
-from railgrip_core.output_path import check_output_path
-from railgrip_core.params import NODE_NAME
-from railgrip_core.scenario import Scenario, load_scenario
-from railgrip_core.topics import TRACTION_DEMAND_TOPIC
+from railgrip_core.bagio.output_path import check_output_path
+from railgrip_core.model.params import NODE_NAME
+from railgrip_core.runs.scenario import Scenario, load_scenario
+from railgrip_core.bagio.topics import TRACTION_DEMAND_TOPIC
 
 from .stopping import install, no_bag_line
 
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                              "only, the driver (or the anti-slip node) sends one `commands` array per period")
     parser.add_argument("--log-level", default="warn", help="ROS log level of the two nodes (default warn)")
     args = parser.parse_args(argv)
-    from railgrip_core.batch import parse_set  # the same NAME=VALUE rules as `railgrip simulate`
+    from railgrip_core.runs.batch import parse_set  # the same NAME=VALUE rules as `railgrip simulate`
 
     try:
         out = check_output_path(args.out, "--out", args.overwrite)
@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     for line in result.lines:
         print(line)
     if args.plot:
-        from railgrip_core.plot import plot_bag
+        from railgrip_core.analysis.plot import plot_bag
         try:
             plot_bag(out, args.plot)
         except (RailgripError, ImportError) as err:
@@ -246,8 +246,8 @@ def _last_diagnostics(run) -> dict[str, str]:
 def summary(scenario: Scenario, bag: str) -> tuple[list[str], float, dict[str, str]]:
     """The onset summary of a recorded single-axle run and how closely the recorded torque followed the
     profile; the last sample's sim time [s]; the sim's last /diagnostics values."""
-    from railgrip_core.bag import read_bag
-    from railgrip_core.batch import summary_lines
+    from railgrip_core.bagio.bag import read_bag
+    from railgrip_core.runs.batch import summary_lines
 
     run = read_bag(bag)
     t = run["slip_state"].t
@@ -280,8 +280,8 @@ class _Columns(SimpleNamespace):
 def vehicle_summary(scenario: Scenario, bag: str) -> tuple[list[str], float, dict[str, str]]:
     """Per axle: first slip, where, and the vibration intervals (batch.vehicle_summary_lines on the bag); the
     last sample's sim time [s]; the sim's last /diagnostics values."""
-    from railgrip_core.batch import vehicle_summary_lines
-    from railgrip_core.runs import load_run
+    from railgrip_core.runs.batch import vehicle_summary_lines
+    from railgrip_core.runs.run import load_run
 
     run = load_run(bag)
     axles = [run.axle(k) for k in range(1, run.n_axles + 1)]

@@ -1,11 +1,11 @@
 """The node `railgrip_sim`: steps the core at a fixed physics rate, publishes at a fixed rate, paced by the wall clock.
 
-Interface (names relative, see railgrip_core.topics): in `torque_cmd` (std_msgs/Float64, axle torque [N·m]);
+Interface (names relative, see railgrip_core.bagio.topics): in `torque_cmd` (std_msgs/Float64, axle torque [N·m]);
 out `wheel_speed`, `vehicle_speed`, `tangential_force`, `slip_velocity`, `applied_torque` (Float64),
 `slip_state` (UInt8), `/clock`, `/diagnostics` (1 Hz wall).  Services `~/reset` (Trigger), `~/pause` (SetBool).
-With `vehicle_file` (the whole vehicle, railgrip_core.plant.Plant): in `axle_<k>/torque_cmd` per axle (each
+With `vehicle_file` (the whole vehicle, railgrip_core.model.plant.Plant): in `axle_<k>/torque_cmd` per axle (each
 with its own clamp, refusal, timeout ramp and lock-step queue; a lock-step period runs when every axle has its
-command); out the vehicle layout of railgrip_core.topics.vehicle_topics, `joint_states` included.  A vehicle also
+command); out the vehicle layout of railgrip_core.bagio.topics.vehicle_topics, `joint_states` included.  A vehicle also
 takes `commands` (std_msgs/Float64MultiArray, one torque [N·m] per axle, axle 1 first: ros2_control's forward
 command convention): a valid array is N commands at once, one per axle, each handled as if it had come on that
 axle's `torque_cmd` (latest wins; in lock-step it queues one command on every axle); a wrong length or a value
@@ -58,20 +58,21 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt8, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from railgrip_core import __version__, cdr
-from railgrip_core.command_rule import accepted, array_refusal, clamp
+from railgrip_core import __version__
+from railgrip_core.bagio import cdr
+from railgrip_core.model.command_rule import accepted, array_refusal, clamp
 from railgrip_core.errors import OutputPathError, ParameterError, RailgripError
-from railgrip_core.bag_process import RemoteBagWriter
-from railgrip_core.output_path import check_output_path, relative_to_bag
-from railgrip_core.params import (FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, NODE_SETTING_TABLE, REQUIRED_FIELDS,
+from railgrip_core.bagio.bag_process import RemoteBagWriter
+from railgrip_core.bagio.output_path import check_output_path, relative_to_bag
+from railgrip_core.model.params import (FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, NODE_SETTING_TABLE, REQUIRED_FIELDS,
                                  SETTING_LIMIT, UNITS, params_from_mapping)
-from railgrip_core.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
+from railgrip_core.bagio.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
                                     sample_payloads, sample_topics, vehicle_sample_payloads, vehicle_sample_topics)
 from railgrip_core.control import to_record
-from railgrip_core.scenario import (load_vehicle_file, node_contact_model, same_state_on_every_axle,
+from railgrip_core.runs.scenario import (load_vehicle_file, node_contact_model, same_state_on_every_axle,
                                    single_axle_config, vehicle_provenance_record)
-from railgrip_core.solver import Simulator, State, check_state, steps_per_sample
-from railgrip_core.topics import (CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, COMMANDS_TYPE, DIAGNOSTICS_TOPIC,
+from railgrip_core.model.solver import Simulator, State, check_state, steps_per_sample
+from railgrip_core.bagio.topics import (CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, COMMANDS_TYPE, DIAGNOSTICS_TOPIC,
                                   DIAGNOSTICS_TYPE, FLOAT64_ARRAY_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE, STATE_TOPICS,
                                   UINT8_ARRAY_TYPE, command_topic, vehicle_topics)
 
@@ -84,7 +85,7 @@ from .stopping import no_bag_line
 _BIG = SETTING_LIMIT
 _MESSAGE_CLASSES = {FLOAT64_TYPE: Float64, "std_msgs/msg/UInt8": UInt8, JOINT_STATE_TYPE: JointState,
                     FLOAT64_ARRAY_TYPE: Float64MultiArray, UINT8_ARRAY_TYPE: UInt8MultiArray}
-SETTINGS = NODE_SETTING_TABLE  # railgrip_core.params: the one table of the node's settings
+SETTINGS = NODE_SETTING_TABLE  # railgrip_core.model.params: the one table of the node's settings
 RUNTIME_SETTINGS = frozenset(name for name, spec in SETTINGS.items() if not spec[3])
 # Fraction of a model value a FloatingPointRange allows: wide bounds that only catch nonsense (the core checks
 # the physics, e.g. sliding_force <= adhesion_force).
@@ -136,7 +137,7 @@ class SimNode(Node):
         except ValueError as err:
             raise StartupError(str(err)) from None
         self._initial = self._initial_axle_state = state  # the State of every axle at sim time 0
-        self._vehicle = None  # the vehicle file's parts (railgrip_core.scenario.VehicleConfig), None: one axle
+        self._vehicle = None  # the vehicle file's parts (railgrip_core.runs.scenario.VehicleConfig), None: one axle
         if s["vehicle_file"] or s["contact"]:  # a vehicle, or one axle under the `contact` setting's law
             self._vehicle, self._initial, self.sim = self._make_plant(str(s["vehicle_file"]), params, state)
         else:
@@ -217,7 +218,7 @@ class SimNode(Node):
         """The vehicle of `vehicle_file` on the node's model parameters, at the initial state on every axle:
         (its parts, the initial VehicleState, the Plant); a bad file is a StartupError naming the field."""
         from railgrip_core.errors import ScenarioError
-        from railgrip_core.compose import build_plant
+        from railgrip_core.model.compose import build_plant
         if path and self.settings["contact"]:
             raise StartupError("contact: is the single axle's contact law; with vehicle_file set, give it as the "
                                f"file's `contact` key, got {self.settings['contact']!r}")
@@ -246,7 +247,7 @@ class SimNode(Node):
         for name in FIELD_NAMES:
             unit, meaning = UNITS[name]
             d = _descriptor(name, unit, meaning, name not in MUTABLE_FIELDS, _MODEL_RANGE.get(name, (0.0, _BIG)),
-                            dynamic=True, constraints="a number; validated by railgrip_core.params")
+                            dynamic=True, constraints="a number; validated by railgrip_core.model.params")
             try:
                 p = self.declare_parameter(name, None, d)
             except Exception as err:
@@ -375,7 +376,7 @@ class SimNode(Node):
                                        [cdr.encode_float64(v) for v in values])
             for value in values:
                 self._cmd_seq += 1
-                valid = accepted(value)  # the command rule: railgrip_core.command_rule
+                valid = accepted(value)  # the command rule: railgrip_core.model.command_rule
                 clamped = clamp(value, limit) if valid else value
                 if self._lockstep and not valid:
                     target.queue.append(None)  # one command per period, in order: this period holds
@@ -629,7 +630,7 @@ class SimNode(Node):
 
     def _warm_up(self) -> None:
         """One period on a copy of the simulator, before the schedule starts: the first `advance` loads numba's
-        compiled loop (~1.2 s, railgrip_core.stick_loop), which inside the first tick made the run start 1.2 s
+        compiled loop (~1.2 s, railgrip_core.model.stick_loop), which inside the first tick made the run start 1.2 s
         behind its schedule (every tick late until it caught up)."""
         with self._lock:
             shadow = copy.deepcopy(self.sim)

@@ -184,11 +184,11 @@ class RosTestNode:
                     self.node.destroy_subscription(entity)
 
     def collect(self, topic: str, msgtype: str, qos=None):
-        """Keep every message of `topic` (decoded by railgrip_core.cdr from the raw bytes: cheaper than rclpy's
+        """Keep every message of `topic` (decoded by railgrip_core.bagio.cdr from the raw bytes: cheaper than rclpy's
         deserialisation, which matters at 8 kHz in one Python process); /clock values are int ns."""
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        from railgrip_core import cdr
+        from railgrip_core.bagio import cdr
         from railgrip_ros.conversions import message_class
 
         self.data.setdefault(topic, [])

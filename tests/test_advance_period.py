@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
-from railgrip_core.scenario import make_plant, scenario_from_doc
-from railgrip_core.vehicle_samples import VehicleSamples
+from railgrip_core.runs.scenario import make_plant, scenario_from_doc
+from railgrip_core.model.vehicle_samples import VehicleSamples
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "config" / "scenarios"
 
@@ -100,8 +100,8 @@ def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_
     """The state lives in the compiled loop's work vector between compiled calls and in the attributes between
     Python ones: a run that changes path every few calls, and reads the state in between, is the compiled run."""
     pytest.importorskip("numba")
-    from railgrip_core import stick_loop
-    from railgrip_core.plant import Plant
+    from railgrip_core.model import stick_loop
+    from railgrip_core.model.plant import Plant
     if stick_loop.compiled() is None:
         pytest.skip("the compiled loop is switched off (RAILGRIP_NUMBA=0)")
     scenario, _ = _scenario("wet_patch")
@@ -125,7 +125,7 @@ def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_
 def test_the_compiled_drive_impulse_sum_is_numpys_sum():
     """`stick_loop._pairwise_sum` against np.sum over a row, for the lengths of one period and of long calls."""
     pytest.importorskip("numba")
-    from railgrip_core import stick_loop
+    from railgrip_core.model import stick_loop
     if stick_loop.compiled() is None:
         pytest.skip("the compiled loop is switched off (RAILGRIP_NUMBA=0)")
     rng = np.random.default_rng(17)

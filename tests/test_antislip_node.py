@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from conftest import PARAMS, needs_ros, output, wait_for
-from railgrip_core import cdr
+from railgrip_core.bagio import cdr
 from railgrip_core.control import Controller, controller_from_mapping
 from railgrip_core.control.loop import profile_demand, run_closed_loop
 from railgrip_core.control.single_axle import SingleAxlePlant
-from railgrip_core.params import load_params_file
-from railgrip_core.profiles import TorqueProfile
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.profiles import TorqueProfile
 
 pytestmark = [needs_ros, pytest.mark.ros]
 

@@ -16,9 +16,9 @@ import pytest
 import yaml
 
 from conftest import PARAMS, REPO, _lock_domain, needs_ros, output, railgrip_cmd, wait_for
-from railgrip_core.scenario import load_scenario
+from railgrip_core.runs.scenario import load_scenario
 from railgrip_core.testing import assert_matches_resimulation, load_run
-from railgrip_core.topics import AXLE_TOPICS, vehicle_topics
+from railgrip_core.bagio.topics import AXLE_TOPICS, vehicle_topics
 
 pytestmark = [needs_ros, pytest.mark.ros]
 

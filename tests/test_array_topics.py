@@ -10,18 +10,18 @@ import pytest
 import yaml
 
 from conftest import REPO
-from railgrip_core import cdr, msgdefs
-from railgrip_core.batch import vehicle_provenance
-from railgrip_core.command_rule import array_refusal
-from railgrip_core.mcap_writer import Ros2BagWriter
-from railgrip_core.recording import (PROVENANCE, open_vehicle_topics, provenance, vehicle_sample_payloads,
+from railgrip_core.bagio import cdr, msgdefs
+from railgrip_core.runs.batch import vehicle_provenance
+from railgrip_core.model.command_rule import array_refusal
+from railgrip_core.bagio.mcap_writer import Ros2BagWriter
+from railgrip_core.bagio.recording import (PROVENANCE, open_vehicle_topics, provenance, vehicle_sample_payloads,
                                     vehicle_sample_topics, write_vehicle_samples)
-from railgrip_core.runs import load_run
-from railgrip_core.scenario import scenario_from_doc, simulate_vehicle
+from railgrip_core.runs.run import load_run
+from railgrip_core.runs.scenario import scenario_from_doc, simulate_vehicle
 from railgrip_core.testing import assert_matches_resimulation
-from railgrip_core.topics import (ALL_AXLES, AXLE_TOPICS, COMMANDS_TOPIC, FLOAT64_ARRAY_TYPE, UINT8_ARRAY_TYPE,
+from railgrip_core.bagio.topics import (ALL_AXLES, AXLE_TOPICS, COMMANDS_TOPIC, FLOAT64_ARRAY_TYPE, UINT8_ARRAY_TYPE,
                                   find_vehicles, vehicle_outputs, vehicle_topics)
-from railgrip_core.report import report
+from railgrip_core.analysis.report import report
 
 WET = REPO / "config" / "scenarios" / "emu_full_wet_patch.yaml"
 ARRAY_TYPES = ["std_msgs/msg/Float64MultiArray", "std_msgs/msg/UInt8MultiArray", "std_msgs/msg/MultiArrayLayout",

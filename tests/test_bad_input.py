@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from conftest import REPO, needs_ros
-from railgrip_core.analysis import vibration_intervals
-from railgrip_core.batch import run_to_bag
-from railgrip_core.bag import read_bag
+from railgrip_core.runs.events import vibration_intervals
+from railgrip_core.runs.batch import run_to_bag
+from railgrip_core.bagio.bag import read_bag
 from railgrip_core.errors import OutputPathError, ScenarioError
-from railgrip_core.output_path import check_output_path, relative_to_bag
-from railgrip_core.scenario import load_scenario
+from railgrip_core.bagio.output_path import check_output_path, relative_to_bag
+from railgrip_core.runs.scenario import load_scenario
 from railgrip_core.testing import dominant_frequency, load_run
 
 PARAMS = REPO / "config" / "emu_bo2222bo.yaml"

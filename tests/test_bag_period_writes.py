@@ -13,9 +13,9 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, MessageIndex
 from mcap.stream_reader import StreamReader
 
-from railgrip_core import cdr
-from railgrip_core.bag_process import RemoteBagWriter
-from railgrip_core.mcap_writer import Ros2BagWriter
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.bag_process import RemoteBagWriter
+from railgrip_core.bagio.mcap_writer import Ros2BagWriter
 
 TOPICS = [("/a", "std_msgs/msg/Float64"), ("/b", "std_msgs/msg/UInt8"), ("/c", "std_msgs/msg/Float64"),
           ("/cmd", "std_msgs/msg/Float64")]

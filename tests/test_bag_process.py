@@ -1,4 +1,4 @@
-"""The bag writer in its own process (railgrip_core.bag_process) writes what the in-process writer writes."""
+"""The bag writer in its own process (railgrip_core.bagio.bag_process) writes what the in-process writer writes."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import time
 
 import pytest
 
-from railgrip_core import cdr
-from railgrip_core.bag import iter_messages, read_bag
-from railgrip_core.bag_process import RemoteBagWriter
-from railgrip_core.mcap_writer import BagWriteError, Ros2BagWriter
-from railgrip_core.recording import open_topics, sample_payloads, sample_topics, write_sample
-from railgrip_core.topics import DIAGNOSTICS_TOPIC
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.bag import iter_messages, read_bag
+from railgrip_core.bagio.bag_process import RemoteBagWriter
+from railgrip_core.bagio.mcap_writer import BagWriteError, Ros2BagWriter
+from railgrip_core.bagio.recording import open_topics, sample_payloads, sample_topics, write_sample
+from railgrip_core.bagio.topics import DIAGNOSTICS_TOPIC
 
 WAIT = 60.0  # [s] wall: how long a test waits for a process before it fails (never a pass/fail timing)
 
@@ -97,8 +97,8 @@ def test_a_backlog_larger_than_the_pipe_is_written_whole(tmp_path):
 
 PARENT = r"""
 import os, sys
-from railgrip_core import cdr
-from railgrip_core.bag_process import RemoteBagWriter
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.bag_process import RemoteBagWriter
 w = RemoteBagWriter(sys.argv[1])
 w.add_topic("/a", "std_msgs/msg/Float64")
 for k in range(1000):

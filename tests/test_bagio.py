@@ -21,11 +21,11 @@ import yaml
 from mcap.reader import make_reader
 
 from conftest import needs_ros
-from railgrip_core import bag, cdr, msgdefs
-from railgrip_core.bag import BagRecoveryWarning, iter_messages, read_bag, recover_bag
+from railgrip_core.bagio import bag, cdr, msgdefs
+from railgrip_core.bagio.bag import BagRecoveryWarning, iter_messages, read_bag, recover_bag
 from railgrip_core.errors import BagError, RailgripError
-from railgrip_core.mcap_writer import BagWriteError, Ros2BagWriter
-from railgrip_core.topics import ALL_TOPICS, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, vehicle_topics
+from railgrip_core.bagio.mcap_writer import BagWriteError, Ros2BagWriter
+from railgrip_core.bagio.topics import ALL_TOPICS, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, vehicle_topics
 
 RAILGRIP_TYPES = sorted(set(ALL_TOPICS.values()) | set(vehicle_topics(2).values()) | {
     "std_msgs/msg/Header", "builtin_interfaces/msg/Time",
@@ -490,7 +490,7 @@ def test_rosbag2_metadata_record_is_complete_and_consistent(tmp_path):
 
 
 def test_chunks_close_by_size_and_by_wall_time(tmp_path, monkeypatch):
-    import railgrip_core.mcap_writer as mw
+    import railgrip_core.bagio.mcap_writer as mw
 
     path = tmp_path / "size.mcap"
     write_run(path, n=300, chunk_size=4096)
@@ -521,8 +521,8 @@ def test_sigkilled_writer_leaves_every_flushed_message_recoverable(tmp_path):
     path = tmp_path / "killed.mcap"
     script = textwrap.dedent(f"""
         import os, signal
-        from railgrip_core import cdr
-        from railgrip_core.mcap_writer import Ros2BagWriter
+        from railgrip_core.bagio import cdr
+        from railgrip_core.bagio.mcap_writer import Ros2BagWriter
         w = Ros2BagWriter({str(path)!r}, chunk_size=2048)
         w.add_topic("wheel_speed", "std_msgs/msg/Float64")
         for k in range(1000):

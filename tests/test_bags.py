@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from railgrip_core import testing
-from railgrip_core.analysis import quasi_static_threshold
-from railgrip_core.batch import run_to_bag
-from railgrip_core.params import adhesion_preset
-from railgrip_core.scenario import load_scenario
+from railgrip_core.runs.events import quasi_static_threshold
+from railgrip_core.runs.batch import run_to_bag
+from railgrip_core.model.params import adhesion_preset
+from railgrip_core.runs.scenario import load_scenario
 from railgrip_core.testing import (assert_matches_resimulation, assert_no_slip, assert_vibration_onset,
                                    assert_vibrations_end, load_run)
 

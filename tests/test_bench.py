@@ -1,5 +1,5 @@
 """The anti-slip bench: the benchmark family generator (railgrip_core.sweep.family), the figures of a run and their
-spread (railgrip_core.control.bench), and `railgrip bench-control` on a small family in-process."""
+spread (railgrip_core.studies.bench), and `railgrip bench-control` on a small family in-process."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from railgrip_core.control.bench import (IDEAL, OPEN_LOOP, BenchRow, run_bench_task, spread, tasks_for,
+from railgrip_core.studies.bench import (IDEAL, OPEN_LOOP, BenchRow, run_bench_task, spread, tasks_for,
                                          with_distance_lost)
-from railgrip_core.control.bench_cli import main as bench_main
+from railgrip_core.studies.bench_cli import main as bench_main
 from railgrip_core.sweep.family import FamilyError, family_from_doc, load_family
 
 REPO = Path(__file__).resolve().parent.parent
@@ -140,8 +140,8 @@ def test_bench_control_refuses_an_unknown_parameter_before_running(tmp_path, cap
 def test_the_bench_runs_a_controller_as_simulate_does_bit_for_bit(small_rows):
     """The bench closes the loop itself (to check its budget between periods): the same run as
     `simulate_vehicle` of the case's scenario, so the same figures exactly."""
-    from railgrip_core.control.bench import measure
-    from railgrip_core.scenario import simulate_vehicle
+    from railgrip_core.studies.bench import measure
+    from railgrip_core.runs.scenario import simulate_vehicle
 
     case, rows = small_rows
     scenario = case.scenario({"type": "slip_speed"})
@@ -157,7 +157,7 @@ def test_the_bench_runs_a_controller_as_simulate_does_bit_for_bit(small_rows):
 def test_a_run_over_its_budget_is_a_timed_out_row_not_a_hang(label, controller):
     """A budget of 1 microsecond of CPU is spent by the first control period (or the first second, open loop):
     the run stops there with a row saying so, every figure empty."""
-    from railgrip_core.control.bench import BenchTask, timed_out
+    from railgrip_core.studies.bench import BenchTask, timed_out
 
     case = family_from_doc(_small_doc(), FAMILY.parent).cases[0]
     row = run_bench_task(BenchTask(case, label, controller, cpu_budget=1e-6))
@@ -167,8 +167,8 @@ def test_a_run_over_its_budget_is_a_timed_out_row_not_a_hang(label, controller):
 
 
 def test_the_table_shows_a_timed_out_run_and_leaves_it_out_of_the_spread():
-    from railgrip_core.control.bench import failed_row
-    from railgrip_core.control.bench_cli import table
+    from railgrip_core.studies.bench import failed_row
+    from railgrip_core.studies.bench_cli import table
 
     rows = [_row("c0", 0.9, 0.3), failed_row("c1", "x", "timed out at t = 2.00 s of the run after ...")]
     text = "\n".join(table(rows, "x"))

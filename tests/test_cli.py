@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import REPO, needs_ros, output, wait_for
-from railgrip_core.bag import read_bag
-from railgrip_core.scenario import load_scenario
+from railgrip_core.bagio.bag import read_bag
+from railgrip_core.runs.scenario import load_scenario
 
 SCENARIO = """\
 parameters: {params}
@@ -169,7 +169,7 @@ def test_record_sigterm_finishes_the_file(start_railgrip, tmp_path):
     wait_for(lambda: out.exists() and out.stat().st_size > 0, "the recorder's file")
     rec.send_signal(signal.SIGTERM)
     assert rec.wait(30) == 0, output(rec)
-    from railgrip_core.bag import bag_topics
+    from railgrip_core.bagio.bag import bag_topics
 
     bag_topics(out)  # a finished file (no recovery warning turned into an error below)
     assert out.read_bytes().endswith(b"\x89MCAP0\r\n")

@@ -18,7 +18,7 @@ import subprocess
 
 from conftest import PARAMS, REPO, _lock_domain, needs_ros, railgrip_cmd
 from railgrip_core.control import CURRENT_DEFAULTS
-from railgrip_core.scenario import load_scenario
+from railgrip_core.runs.scenario import load_scenario
 from railgrip_core.testing import assert_matches_resimulation, load_run
 
 pytestmark = [needs_ros, pytest.mark.ros, pytest.mark.slow]

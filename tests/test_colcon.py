@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO, needs_ros
-from railgrip_core.bag import read_bag
-from railgrip_core.topics import STATE_TOPICS
+from railgrip_core.bagio.bag import read_bag
+from railgrip_core.bagio.topics import STATE_TOPICS
 from railgrip_ros.cli import COMMANDS
 
 pytestmark = pytest.mark.colcon

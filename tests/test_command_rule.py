@@ -1,8 +1,8 @@
-"""The command rule (railgrip_core.command_rule): refusal, clamp, hold and the timeout ramp, by hand."""
+"""The command rule (railgrip_core.model.command_rule): refusal, clamp, hold and the timeout ramp, by hand."""
 
 import math
 
-from railgrip_core.command_rule import accepted, clamp, hold_then_ramp, is_late, ramp_down, ramp_drop
+from railgrip_core.model.command_rule import accepted, clamp, hold_then_ramp, is_late, ramp_down, ramp_drop
 
 
 def test_refusal_and_clamp():

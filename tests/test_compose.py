@@ -1,8 +1,8 @@
-"""The one composition point (railgrip_core.compose): a scenario and the provenance of its bag give the same
+"""The one composition point (railgrip_core.model.compose): a scenario and the provenance of its bag give the same
 plant spec, and every builder of a plant goes through `build_plant`."""
 
-from railgrip_core import compose
-from railgrip_core.scenario import load_scenario, load_vehicle_file, make_plant
+from railgrip_core.model import compose
+from railgrip_core.runs.scenario import load_scenario, load_vehicle_file, make_plant
 from railgrip_core.testing import load_run
 
 
@@ -28,6 +28,6 @@ def test_make_plant_builds_through_compose(monkeypatch):
     scenario = load_scenario("config/scenarios/emu_full_wet_patch.yaml")
     seen = []
     build = compose.build_plant
-    monkeypatch.setattr("railgrip_core.scenario.build_plant", lambda *a: seen.append(a) or build(*a))
+    monkeypatch.setattr("railgrip_core.runs.scenario.build_plant", lambda *a: seen.append(a) or build(*a))
     plant = make_plant(scenario)
     assert seen and seen[0][0].vehicle == scenario.vehicle and plant.vehicle == scenario.vehicle

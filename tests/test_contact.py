@@ -1,4 +1,4 @@
-"""The contact-law seam (railgrip_core.contact): the registry by name, the declared grip constants, and a law
+"""The contact-law seam (railgrip_core.model.contact): the registry by name, the declared grip constants, and a law
 that gives only the contract's required parts driving the plant."""
 
 import dataclasses
@@ -6,11 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from railgrip_core.contact import ContactLaw, contact_law, known_laws, register
+from railgrip_core.model.contact import ContactLaw, contact_law, known_laws, register
 from railgrip_core.errors import ParameterError
-from railgrip_core.lewandowski import Lewandowski, quasi_static_force
-from railgrip_core.plant import Plant
-from railgrip_core.scenario import load_scenario, make_plant
+from railgrip_core.model.lewandowski import Lewandowski, quasi_static_force
+from railgrip_core.model.plant import Plant
+from railgrip_core.runs.scenario import load_scenario, make_plant
 
 WET = dataclasses.replace(load_scenario("config/scenarios/emu_full_wet_patch.yaml"), duration=7.0)
 
@@ -90,9 +90,9 @@ def test_quasi_static_curve_through_the_law_is_the_module_function():
 def test_single_axle_kernel_is_the_simulator_bit_for_bit_and_the_coupled_step_to_round_off(name):
     """The N = 1 specialisation (lewandowski.SingleAxleKernel) in the Plant gives solver.Simulator's bits on the
     shipped single-axle scenarios; the coupled step at N = 1 agrees with both to round-off."""
-    from railgrip_core.lewandowski import SingleAxleKernel
-    from railgrip_core.scenario import simulate
-    from railgrip_core.vehicle import Vehicle, VehicleState, Wheelset
+    from railgrip_core.model.lewandowski import SingleAxleKernel
+    from railgrip_core.runs.scenario import simulate
+    from railgrip_core.model.vehicle import Vehicle, VehicleState, Wheelset
 
     scenario = load_scenario(f"config/scenarios/{name}.yaml")
     single, _ = simulate(scenario)
@@ -120,7 +120,7 @@ def _wet_doc(**extra):
 
 
 def test_the_contact_key_names_the_law_and_changes_nothing_for_the_default():
-    from railgrip_core.scenario import scenario_from_doc, simulate_vehicle
+    from railgrip_core.runs.scenario import scenario_from_doc, simulate_vehicle
     plain = scenario_from_doc(_wet_doc(), "config/scenarios")
     named = scenario_from_doc(_wet_doc(contact={"model": "lewandowski"}), "config/scenarios")
     short = scenario_from_doc(_wet_doc(contact="lewandowski"), "config/scenarios")
@@ -139,15 +139,15 @@ def test_the_contact_key_names_the_law_and_changes_nothing_for_the_default():
                                           (3.0, "contact")])
 def test_a_bad_contact_block_is_a_named_error(block, field):
     from railgrip_core.errors import ScenarioError
-    from railgrip_core.scenario import scenario_from_doc
+    from railgrip_core.runs.scenario import scenario_from_doc
     with pytest.raises(ScenarioError) as err:
         scenario_from_doc(_wet_doc(contact=block), "config/scenarios")
     assert err.value.field == field
 
 
 def test_the_contact_law_goes_into_the_provenance_and_back():
-    from railgrip_core.compose import spec_from_provenance
-    from railgrip_core.scenario import scenario_from_doc, vehicle_provenance_record
+    from railgrip_core.model.compose import spec_from_provenance
+    from railgrip_core.runs.scenario import scenario_from_doc, vehicle_provenance_record
     doc = _wet_doc(contact={"model": "lewandowski"})
     scenario = scenario_from_doc(doc, "config/scenarios")
     record = vehicle_provenance_record(scenario.vehicle, doc)

@@ -8,10 +8,10 @@ import pytest
 import yaml
 
 from conftest import REPO
-from railgrip_core.contact import contact_from_mapping
-from railgrip_core.contact_compare import creep_curves, figures, table_rows, under
-from railgrip_core.params import load_params_file
-from railgrip_core.scenario import load_scenario
+from railgrip_core.model.contact import contact_from_mapping
+from railgrip_core.studies.contact_compare import creep_curves, figures, table_rows, under
+from railgrip_core.model.params import load_params_file
+from railgrip_core.runs.scenario import load_scenario
 
 PAGE = (REPO / "docs" / "contact_models.md").read_text()
 CONTACT = yaml.safe_load((REPO / "config/scenarios/polach_emu_wet_patch.yaml").read_text())["contact"]

@@ -1,5 +1,5 @@
 """Anti-slip controllers closed around the single-axle plant (railgrip_core.control), their interface, their
-parameters, the closed loop's fallback, and the closed-loop metrics of railgrip_core.analysis."""
+parameters, the closed loop's fallback, and the closed-loop metrics of railgrip_core.runs.events."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from railgrip_core.analysis import (distance_to_speed, drive_energy, holding_torque,
+from railgrip_core.runs.events import (distance_to_speed, drive_energy, holding_torque,
                                     over_limit_intervals, patch_entries, quasi_static_threshold, readhesion_time,
                                     time_to_speed, tractive_energy)
 from railgrip_core.control import (CONTROLLERS, Controller, Measurement, controller_from_mapping,
@@ -17,10 +17,10 @@ from railgrip_core.control import (CONTROLLERS, Controller, Measurement, control
 from railgrip_core.control.slip_speed import SlipSpeed
 from railgrip_core.control.loop import control_steps, profile_demand, run_closed_loop
 from railgrip_core.control.single_axle import SingleAxlePlant
-from railgrip_core.control.study import OpenLoop, cases, run_case, run_metrics
+from railgrip_core.studies.study import OpenLoop, cases, run_case, run_metrics
 from railgrip_core.errors import ControllerError, ParameterError, ScenarioError
-from railgrip_core.params import load_params_file
-from railgrip_core.profiles import TorqueProfile
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.profiles import TorqueProfile
 
 from conftest import PARAMS
 
@@ -135,7 +135,7 @@ def test_open_loop_stick_slips_and_passes_on_the_mean_of_t0_and_t01(runs):
     assert math.isnan(m.readhesion_time)  # it never re-adheres while the demand stays
 
 
-# utilisation gained over open loop, measured (docs/control.md, `python -m railgrip_core.control.study`):
+# utilisation gained over open loop, measured (docs/control.md, `python -m railgrip_core.studies.study`):
 # reduce_on_slip +9.5, slip_speed +15.5, observer +13.7 percentage points; asserted a little below that.
 GAIN = {"reduce_on_slip": 0.08, "slip_speed": 0.13, "observer": 0.13}
 

@@ -1,5 +1,5 @@
 """The controller bags (bags/control/, bags/README.md) judged with the toolkit, the way a user tests a controller:
-load the bag, take each axle's closed-loop metrics (railgrip_core.closed_loop_metrics), assert.  The bags were recorded
+load the bag, take each axle's closed-loop metrics (railgrip_core.analysis.closed_loop_metrics), assert.  The bags were recorded
 live (`railgrip run`: sim + driver + antislip node over DDS) and equal the in-process loop bit for bit.
 
 Sensors are on in every bag (100-pulse tooth wheels, 1 % speed reference noise).  The criteria are those of
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from railgrip_core.closed_loop_metrics import run_closed_loop_metrics
+from railgrip_core.analysis.closed_loop_metrics import run_closed_loop_metrics
 from railgrip_core.testing import assert_matches_resimulation, load_run
 
 BAGS = Path(__file__).resolve().parent.parent / "bags" / "control"

@@ -9,11 +9,11 @@ import pytest
 from railgrip_core.control import controller_from_mapping
 from railgrip_core.control.loop import profile_demand, run_closed_loop
 from railgrip_core.control.single_axle import SingleAxlePlant
-from railgrip_core.control.study import OpenLoop
-from railgrip_core.params import load_params_file
-from railgrip_core.profiles import TorqueProfile
-from railgrip_core.solver import Simulator
-from railgrip_core.vehicle_samples import VehicleSamples
+from railgrip_core.studies.study import OpenLoop
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.profiles import TorqueProfile
+from railgrip_core.model.solver import Simulator
+from railgrip_core.model.vehicle_samples import VehicleSamples
 
 from conftest import PARAMS
 
@@ -146,7 +146,7 @@ class NoisyReference:
 def test_the_observer_holds_with_a_noisy_speed_reference_once_filtered():
     """1 % white noise on v_ref (docs/control.md, "With sensor noise"): filtered over 0.2 s the observer keeps
     its figures (measured 93.06 % above the limit, re-adhesion 0.04 s on the patch)."""
-    from railgrip_core.control.study import cases, run_metrics
+    from railgrip_core.studies.study import cases, run_metrics
 
     doc = {"type": "observer", "defaults": "exact_sensor", "inertia": P.inertia, "speed_filter_time": 0.2}
     for name, (demand, duration, changes) in cases(P).items():

@@ -10,7 +10,7 @@ from railgrip_core.control import controller_from_mapping, with_physical_constan
 from railgrip_core.control.base import Measurement, no_wheel_reading
 from railgrip_core.control.signals import LowPass, RampTracker
 from railgrip_core.errors import ParameterError
-from railgrip_core.params import load_params_file
+from railgrip_core.model.params import load_params_file
 
 P = load_params_file("config/emu_bo2222bo.yaml")
 H = 0.01  # [s] control period

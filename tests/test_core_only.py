@@ -52,7 +52,7 @@ def test_the_blocker_blocks():
 
 
 def test_the_core_command_modules_import_without_ros():
-    modules = ["railgrip_core.inspect_cmd", "railgrip_core.plot", "railgrip_core.batch", "railgrip_ros.cli"]
+    modules = ["railgrip_core.analysis.inspect_cmd", "railgrip_core.analysis.plot", "railgrip_core.runs.batch", "railgrip_ros.cli"]
     r = no_ros("import", *modules)
     assert r.returncode == 0, r.stderr
 
@@ -80,7 +80,7 @@ def test_the_node_says_what_is_missing_without_ros():
 
 def test_railgrip_core_never_imports_railgrip_ros():
     """The one direction of the house: core is below the ROS layer (static, so lazy imports count too)."""
-    for path in sorted((REPO / "railgrip_core").glob("*.py")):
+    for path in sorted((REPO / "railgrip_core").rglob("*.py")):
         tree = ast.parse(path.read_text(), str(path))
         for node in ast.walk(tree):
             names = ([alias.name for alias in node.names] if isinstance(node, ast.Import) else

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from railgrip_core.drive import Drive, DriveSpec, torque_limit
+from railgrip_core.model.drive import Drive, DriveSpec, torque_limit
 from railgrip_core.errors import ParameterError, ScenarioError
 
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from railgrip_core import cdr
-from railgrip_core.profiles import TorqueProfile
-from railgrip_core.scenario import load_scenario
+from railgrip_core.bagio import cdr
+from railgrip_core.model.profiles import TorqueProfile
+from railgrip_core.runs.scenario import load_scenario
 from railgrip_ros.driver_node import axle_profiles, period_mean
 
 SCENARIOS = sorted((REPO / "config" / "scenarios").rglob("*.yaml"))

@@ -1,5 +1,5 @@
 """The closed loop's fast paths give the same bits as the reference paths they replace: the compiled tooth-wheel
-block (railgrip_core.tooth_loop) against `ToothWheel`'s numpy path, the driver's demand at all control instants
+block (railgrip_core.model.tooth_loop) against `ToothWheel`'s numpy path, the driver's demand at all control instants
 at once (`ProfileDemand.at`) against one instant at a time, and a whole closed loop with both against it
 without them."""
 
@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from railgrip_core.control.loop import profile_demand
-from railgrip_core.profiles import TorqueProfile
-from railgrip_core.scenario import load_scenario, simulate_vehicle
-from railgrip_core.sensors import Sensors, SensorSpec, ToothWheel
+from railgrip_core.model.profiles import TorqueProfile
+from railgrip_core.runs.scenario import load_scenario, simulate_vehicle
+from railgrip_core.model.sensors import Sensors, SensorSpec, ToothWheel
 
 
 def _compiled_or_skip():
     pytest.importorskip("numba")
-    from railgrip_core import tooth_loop
+    from railgrip_core.model import tooth_loop
     if tooth_loop.compiled() is None:
         pytest.skip("the compiled loop is switched off (RAILGRIP_NUMBA=0)")
 

@@ -1,6 +1,6 @@
 """config/foxglove/railgrip.json names only topics and fields the node publishes, and its panels are laid out.
 
-The single-axle names come from railgrip_core.topics.  The vehicle-layout names (issue 7, the BRIEF's shared
+The single-axle names come from railgrip_core.bagio.topics.  The vehicle-layout names (issue 7, the BRIEF's shared
 contract) are not in topics.py yet, so they are written down here as that contract: for N = 1 the per-axle
 prefix is empty, so `adhesion_force` (T0 under the axle [N]) is a top-level Float64 topic beside today's.
 """
@@ -10,12 +10,12 @@ from __future__ import annotations
 import json
 
 from conftest import REPO
-from railgrip_core.msgdefs import parse_definition
-from railgrip_core.topics import ALL_TOPICS
+from railgrip_core.bagio.msgdefs import parse_definition
+from railgrip_core.bagio.topics import ALL_TOPICS
 
 LAYOUT = REPO / "config" / "foxglove" / "railgrip.json"
 
-# The vehicle layout for N = 1 (contract of issue 7): topic -> type.  Replace by railgrip_core.topics once
+# The vehicle layout for N = 1 (contract of issue 7): topic -> type.  Replace by railgrip_core.bagio.topics once
 # the layout's names live there.
 VEHICLE_LAYOUT_N1 = {
     "adhesion_force": "std_msgs/msg/Float64",

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from railgrip_core.lewandowski import gamma, phi, phi_inverse, phi_scalar, quasi_static_force
-from railgrip_core.params import load_params_file
+from railgrip_core.model.lewandowski import gamma, phi, phi_inverse, phi_scalar, quasi_static_force
+from railgrip_core.model.params import load_params_file
 
 T0, T01, V0S = 22000.0, 13200.0, 5.0
 

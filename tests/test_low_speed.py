@@ -9,7 +9,7 @@ from railgrip_core.control import (CONTROLLERS, CURRENT_DEFAULTS, LEGACY_DEFAULT
                                    controller_from_mapping, to_record)
 from railgrip_core.control.low_speed import EdgeRate, LowSpeedSlip
 from railgrip_core.errors import ParameterError
-from railgrip_core.params import load_params_file
+from railgrip_core.model.params import load_params_file
 
 from conftest import PARAMS
 

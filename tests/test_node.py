@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 
 from conftest import PARAMS, needs_ros, output, wait_for
-from railgrip_core.analysis import quasi_static_threshold
-from railgrip_core.bag import BagRecoveryWarning, read_bag
+from railgrip_core.runs.events import quasi_static_threshold
+from railgrip_core.bagio.bag import BagRecoveryWarning, read_bag
 from railgrip_core.errors import BagError
-from railgrip_core.params import load_params_file
+from railgrip_core.model.params import load_params_file
 
 pytestmark = [needs_ros, pytest.mark.ros]
 
@@ -458,7 +458,7 @@ def _running(pid: int) -> bool:
 
 
 def test_sigkill_of_the_node_leaves_a_finished_bag(graph, sim):
-    """The bag is written by a process of the node's own (railgrip_core.bag_process): killing the node ends
+    """The bag is written by a process of the node's own (railgrip_core.bagio.bag_process): killing the node ends
     that process's input and it finishes the file with every period the node handed over."""
     proc = sim()
     send(graph, 8000.0)

@@ -12,8 +12,8 @@ from railgrip_core.control.loop import profile_demand, run_closed_loop
 from railgrip_core.control.online import OnlineLoop
 from railgrip_core.control.single_axle import SingleAxlePlant
 from railgrip_core.errors import ParameterError
-from railgrip_core.params import load_params_file
-from railgrip_core.profiles import TorqueProfile
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.profiles import TorqueProfile
 
 from conftest import PARAMS
 

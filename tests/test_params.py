@@ -5,8 +5,8 @@ import textwrap
 import pytest
 
 from railgrip_core.errors import ParameterError, ScenarioError
-from railgrip_core.params import ModelParams, adhesion_preset, load_params_file
-from railgrip_core.scenario import load_scenario
+from railgrip_core.model.params import ModelParams, adhesion_preset, load_params_file
+from railgrip_core.runs.scenario import load_scenario
 
 PAPER = "config/emu_bo2222bo.yaml"
 
@@ -130,7 +130,7 @@ def test_model_params_direct_construction_validates():
 def test_one_file_may_hold_model_parameters_and_every_node_setting():
     import yaml
 
-    from railgrip_core.params import params_from_mapping, ros_parameters
+    from railgrip_core.model.params import params_from_mapping, ros_parameters
 
     model = ros_parameters(yaml.safe_load(open(PAPER)), PAPER)
     settings = ros_parameters(yaml.safe_load(open("config/railgrip_sim.yaml")), "config/railgrip_sim.yaml")

@@ -1,4 +1,4 @@
-"""Polach's creep-force law (railgrip_core.polach): the curve against the formula computed independently, its
+"""Polach's creep-force law (railgrip_core.model.polach): the curve against the formula computed independently, its
 closed-form limits (small creep, the peak of the adhesion term), the presets, and the checks of its constants.
 
 The denominator of the adhesion term is 1 + (k_A eps)^2.  Open Rails writes 1 + k_A eps^2; with k_A = 1 (the
@@ -10,13 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from railgrip_core.contact import contact_from_mapping, contact_law, known_laws
+from railgrip_core.model.contact import contact_from_mapping, contact_law, known_laws
 from railgrip_core.errors import ParameterError, ScenarioError
-from railgrip_core.params import POLACH_SETS, load_params_file
-from railgrip_core.plant import Plant
-from railgrip_core.vehicle import Vehicle, Wheelset
-from railgrip_core.polach import (PRESETS, MIN_SPEED, Polach, PolachConstants, contact_stiffness, creep_force_rates,
-                                  polach_constants, polach_force, polach_friction)
+from railgrip_core.model.params import POLACH_SETS, load_params_file
+from railgrip_core.model.plant import Plant
+from railgrip_core.model.vehicle import Vehicle, Wheelset
+from railgrip_core.model.polach import (PRESETS, MIN_SPEED, Polach, PolachConstants, contact_stiffness,
+                                        creep_force_rates, polach_constants, polach_force, polach_friction)
 
 PARAMS = load_params_file("config/emu_bo2222bo.yaml")
 Q = PARAMS.wheel_load

@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 from railgrip_core.errors import ParameterError, ScenarioError
-from railgrip_core.params import GRIP_FIELDS, params_from_mapping
-from railgrip_core.scenario import scenario_from_doc, simulate_vehicle
+from railgrip_core.model.params import GRIP_FIELDS, params_from_mapping
+from railgrip_core.runs.scenario import scenario_from_doc, simulate_vehicle
 
 CONTACT = {"model": "polach", "preset": "wet", "contact_stiffness": 2.08575e13, "semi_axes": [0.006, 0.006]}
 
@@ -75,8 +75,8 @@ def test_params_from_mapping_names_the_law_that_needs_the_constant():
 def test_a_polach_bag_without_the_papers_constants_inspects_and_resimulates(tmp_path, capsys):
     """The bag of such a run records them as absent; `railgrip inspect` leaves out what needs them (the paper's
     thresholds) and the bag re-simulates bit for bit from the bag alone."""
-    from railgrip_core.batch import run_to_bag
-    from railgrip_core.inspect_cmd import main as inspect_main
+    from railgrip_core.runs.batch import run_to_bag
+    from railgrip_core.analysis.inspect_cmd import main as inspect_main
     from railgrip_core.testing import assert_matches_resimulation, load_run
 
     bag = tmp_path / "bare.mcap"

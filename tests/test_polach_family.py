@@ -3,9 +3,9 @@
 
 import pytest
 
-from railgrip_core.control.bench_cli import contact_block
+from railgrip_core.studies.bench_cli import contact_block
 from railgrip_core.errors import RailgripError
-from railgrip_core.polach import Polach
+from railgrip_core.model.polach import Polach
 from railgrip_core.sweep.family import load_family
 
 FAMILY = "config/benchmarks/antislip_family.yaml"

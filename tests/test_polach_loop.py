@@ -1,4 +1,4 @@
-"""The compiled Polach loop (railgrip_core.polach_loop) against the pure-Python reference step
+"""The compiled Polach loop (railgrip_core.model.polach_loop) against the pure-Python reference step
 (polach_step.polach_vehicle_step through `Plant.reference_only`), bit for bit over whole runs.
 
 The runs cover what the loop does itself and what it hands back to Python: a start from rest (the MIN_SPEED
@@ -10,9 +10,9 @@ power limit, tooth-wheel sensors (their per-step angles), 1 and 4 axles, and a r
 import numpy as np
 import pytest
 
-import railgrip_core.polach_step as polach_step
-from railgrip_core.plant import Plant
-from railgrip_core.scenario import make_plant, scenario_from_doc, simulate_vehicle
+import railgrip_core.model.polach_step as polach_step
+from railgrip_core.model.plant import Plant
+from railgrip_core.runs.scenario import make_plant, scenario_from_doc, simulate_vehicle
 
 pytest.importorskip("numba")
 
@@ -107,10 +107,10 @@ def test_the_compiled_step_takes_the_bracketing_solve_as_the_reference(monkeypat
     """Near rest with long steps (1 ms), one wheel braked, one turning, one driven hard, load transfer: Newton
     cycles and the nested bisection solves the stages (tests/test_polach_step.py).  The compiled step
     (`polach_loop.polach_step`) gives the reference's bits step after step."""
-    from railgrip_core import polach_loop
-    from railgrip_core.params import load_params_file
-    from railgrip_core.polach import Polach, polach_constants
-    from railgrip_core.vehicle import MIN_LOAD_SHARE, Vehicle, VehicleState, Wheelset
+    from railgrip_core.model import polach_loop
+    from railgrip_core.model.params import load_params_file
+    from railgrip_core.model.polach import Polach, polach_constants
+    from railgrip_core.model.vehicle import MIN_LOAD_SHARE, Vehicle, VehicleState, Wheelset
 
     p = load_params_file("config/emu_bo2222bo.yaml").replace(resistance_force=3000.0)
     law = Polach(polach_constants({**CONTACT, "preset": "dry"}))

@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from railgrip_core.contact import contact_law
+from railgrip_core.model.contact import contact_law
 from railgrip_core.errors import ScenarioError
-from railgrip_core.polach import Polach
-from railgrip_core.scenario import load_scenario, make_plant, scenario_from_doc, simulate_vehicle
+from railgrip_core.model.polach import Polach
+from railgrip_core.runs.scenario import load_scenario, make_plant, scenario_from_doc, simulate_vehicle
 
 PATCH = "config/scenarios/polach_emu_wet_patch.yaml"
 CONTACT = {"model": "polach", "preset": "wet", "contact_stiffness": 2.08575e13, "semi_axes": [0.006, 0.006]}
@@ -77,7 +77,7 @@ def test_lewandowski_by_name_is_the_default_bit_for_bit():
 
 
 def test_a_polach_bag_resimulates_bit_for_bit_from_the_bag_alone(tmp_path):
-    from railgrip_core.batch import run_to_bag
+    from railgrip_core.runs.batch import run_to_bag
     from railgrip_core.testing import assert_matches_resimulation, load_run
 
     sc = dataclasses.replace(load_scenario(PATCH), duration=0.5)

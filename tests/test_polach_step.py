@@ -1,4 +1,4 @@
-"""The whole vehicle's step under Polach's law (railgrip_core.polach_step): TR-BDF2 with implicit Coulomb elements.
+"""The whole vehicle's step under Polach's law (railgrip_core.model.polach_step): TR-BDF2 with implicit Coulomb elements.
 
 Oracles: the quasi-steady small-creep limit in closed form, the convergence order under step halving, the
 momentum balance (the contact forces cancel), the Coulomb elements holding without driving, the sign of the
@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from railgrip_core.params import load_params_file
-from railgrip_core.plant import Plant
-from railgrip_core.polach import Polach, contact_stiffness, polach_constants, MIN_SPEED
-from railgrip_core.vehicle import Vehicle, VehicleState, Wheelset, rest_state
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.plant import Plant
+from railgrip_core.model.polach import Polach, contact_stiffness, polach_constants, MIN_SPEED
+from railgrip_core.model.vehicle import Vehicle, VehicleState, Wheelset, rest_state
 
 PARAMS = load_params_file("config/emu_bo2222bo.yaml")
 AXES = [6e-3, 6e-3]
@@ -143,7 +143,7 @@ def test_load_transfer_acts_on_Q():
     for i in range(2):
         p0, pinf = grips[i]
         w = PARAMS.wheel_radius * new.wheel_speed[i] - new.vehicle_speed
-        from railgrip_core.polach import creep_force_rates
+        from railgrip_core.model.polach import creep_force_rates
         want = creep_force_rates(w, new.vehicle_speed, p0 * shares[i], pinf * shares[i],
                                  law.constants.friction_decay, law.constants.adhesion_reduction,
                                  law.constants.slip_reduction, law.constants.kappa)[0]
@@ -194,8 +194,8 @@ def test_near_rest_where_newton_cycles_the_bracketed_solve_takes_the_stage(monke
     """A long step (1 ms) from rest with one wheel braked, one turning and one driven hard: semismooth Newton
     cycles between the Coulomb elements' pieces; the nested bisection solves the stage (its residual at
     round-off) and the momentum balance holds as for every step."""
-    import railgrip_core.polach_step as ps
-    from railgrip_core.solver import _coulomb
+    import railgrip_core.model.polach_step as ps
+    from railgrip_core.model.solver import _coulomb
     used = []
     original = ps._stage_bracketed
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import needs_ros, output, railgrip_cmd, wait_for
-from railgrip_core import cdr
-from railgrip_core.bag import bag_topics, iter_messages
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.bag import bag_topics, iter_messages
 from railgrip_core.testing import load_run
 
 pytestmark = [needs_ros, pytest.mark.ros, pytest.mark.slow]

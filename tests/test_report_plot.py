@@ -1,5 +1,5 @@
 """`railgrip inspect` and its plot read a single-axle bag as the vehicle with N = 1: one report path
-(`railgrip_core.report`) and one figure (`railgrip_core.plot`) for both layouts.  Each test holds what the
+(`railgrip_core.analysis.report`) and one figure (`railgrip_core.analysis.plot`) for both layouts.  Each test holds what the
 report says or the figure draws against the bag's raw topics (`bag.read_bag`), a second way of reading the same
 thing; the figures are checked by their data, not their pixels."""
 
@@ -10,10 +10,10 @@ import pytest
 
 from conftest import REPO
 
-from railgrip_core.analysis import paper_threshold_axle, quasi_static_threshold, slip_onset, vibration_intervals
-from railgrip_core.bag import read_bag
-from railgrip_core.report import report, run_text, text
-from railgrip_core.runs import load_run
+from railgrip_core.runs.events import paper_threshold_axle, quasi_static_threshold, slip_onset, vibration_intervals
+from railgrip_core.bagio.bag import read_bag
+from railgrip_core.analysis.report import report, run_text, text
+from railgrip_core.runs.run import load_run
 
 SINGLE = str(REPO / "bags" / "paper_emu.mcap")  # the single-axle layout: no axle_<k>/ prefix
 VEHICLE = str(REPO / "bags" / "emu_full_wet_patch.mcap")  # 4 axles, a wet patch under them
@@ -91,7 +91,7 @@ def test_a_vehicle_bag_is_reported_per_axle_through_the_same_records(vehicle):
 # --- the figure -------------------------------------------------------------------------------------------
 
 def test_the_single_axle_figure_draws_the_bag(single):
-    from railgrip_core.plot import figure
+    from railgrip_core.analysis.plot import figure
 
     bag, _, run = single
     fig = figure(run)
@@ -123,7 +123,7 @@ def test_the_single_axle_figure_draws_the_bag(single):
 
 
 def test_the_vehicle_figure_draws_every_axle_of_the_bag(vehicle):
-    from railgrip_core.plot import axle_params, figure
+    from railgrip_core.analysis.plot import axle_params, figure
 
     bag, rep, run = vehicle
     fig = figure(run)
@@ -152,7 +152,7 @@ def test_the_vehicle_figure_draws_every_axle_of_the_bag(vehicle):
 
 
 def test_plot_bag_writes_the_figure_of_either_layout(tmp_path):
-    from railgrip_core.plot import plot_bag
+    from railgrip_core.analysis.plot import plot_bag
 
     for bag in (SINGLE, VEHICLE):
         png = tmp_path / "out.png"
@@ -164,9 +164,9 @@ def test_plot_bag_writes_the_figure_of_either_layout(tmp_path):
 def test_a_polach_bag_gets_no_paper_thresholds_in_its_report_or_figure(tmp_path):
     """Under Polach's law the paper's M0, quasi-static threshold and T01 say nothing about the run, even when
     its parameter file carries the paper's grip constants (ignored by that law): neither path shows them."""
-    from railgrip_core.batch import run_to_bag
-    from railgrip_core.plot import figure
-    from railgrip_core.scenario import scenario_from_doc
+    from railgrip_core.runs.batch import run_to_bag
+    from railgrip_core.analysis.plot import figure
+    from railgrip_core.runs.scenario import scenario_from_doc
 
     doc = {"parameters": str(REPO / "config" / "emu_bo2222bo.yaml"), "duration": 0.5,
            "torque": [[0.0, 0.0], [0.5, 20000.0]],

@@ -9,11 +9,11 @@ from __future__ import annotations
 import pytest
 
 from conftest import PARAMS
-from railgrip_core import cdr
-from railgrip_core.mcap_writer import Ros2BagWriter
-from railgrip_core.recording import PROVENANCE, open_topics, provenance, write_samples
-from railgrip_core.scenario import load_scenario, simulate
-from railgrip_core.topics import DIAGNOSTICS_TOPIC
+from railgrip_core.bagio import cdr
+from railgrip_core.bagio.mcap_writer import Ros2BagWriter
+from railgrip_core.bagio.recording import PROVENANCE, open_topics, provenance, write_samples
+from railgrip_core.runs.scenario import load_scenario, simulate
+from railgrip_core.bagio.topics import DIAGNOSTICS_TOPIC
 from railgrip_ros.run import REAL_TIME_FLOOR, report
 
 SCENARIO = """\

@@ -1,4 +1,4 @@
-"""A loaded run is bag reading, not a test helper: `railgrip_core.runs` reads a bag, and the tools that read
+"""A loaded run is bag reading, not a test helper: `railgrip_core.runs.run` reads a bag, and the tools that read
 bags (`inspect`, the controller study, the pytest plugin's fixture) do so without importing the pytest helper
 module `railgrip_core.testing`, which re-exports the run for users' tests."""
 
@@ -12,13 +12,14 @@ import pytest
 
 from conftest import REPO
 
-from railgrip_core import runs, testing
+from railgrip_core.runs import run as runs
+from railgrip_core import testing
 
 # inspect of a controlled vehicle bag loads the run (its closed-loop metrics); the study tables load runs too
 READERS = textwrap.dedent("""\
     import contextlib, io, sys
-    from railgrip_core import inspect_cmd
-    from railgrip_core.control import bag_study
+    from railgrip_core.analysis import inspect_cmd
+    from railgrip_core.studies import bag_study
 
     with contextlib.redirect_stdout(io.StringIO()):
         assert inspect_cmd.main([sys.argv[1]]) == 0
@@ -49,9 +50,9 @@ def test_testing_re_exports_the_run():
 
 def _with_change(src, dst, at_ns: int, values: dict[str, str]):
     """A copy of bag `src` with a parameter change recorded at sim time `at_ns` [ns], as the node records one."""
-    from railgrip_core.bag import iter_messages
-    from railgrip_core.mcap_writer import Ros2BagWriter
-    from railgrip_core.recording import PROVENANCE
+    from railgrip_core.bagio.bag import iter_messages
+    from railgrip_core.bagio.mcap_writer import Ros2BagWriter
+    from railgrip_core.bagio.recording import PROVENANCE
 
     original = runs.load_run(src)
     with Ros2BagWriter(dst) as w:
@@ -67,7 +68,7 @@ def _with_change(src, dst, at_ns: int, values: dict[str, str]):
 @pytest.mark.parametrize("bag", ["paper_emu.mcap", "control/emu_wet_open_loop.mcap"])
 def test_a_recorded_change_off_a_period_boundary_or_out_of_range_is_refused_on_either_layout(bag, tmp_path):
     from railgrip_core.errors import BagError
-    from railgrip_core.solver import rate_to_period_ns, steps_per_sample
+    from railgrip_core.model.solver import rate_to_period_ns, steps_per_sample
 
     src = REPO / "bags" / bag
     run = runs.load_run(src)
@@ -85,7 +86,7 @@ def test_a_recorded_change_off_a_period_boundary_or_out_of_range_is_refused_on_e
 # --- inspect: the recorded vehicle as a table -------------------------------------------------------------
 
 def test_inspect_shows_the_recorded_vehicle_as_a_short_table():
-    from railgrip_core.inspect_cmd import report, text
+    from railgrip_core.analysis.inspect_cmd import report, text
 
     lines = text(report(str(REPO / "bags" / "emu_full_wet_patch.mcap")))
     at = lines.index("  vehicle: body 172000 kg, 4 axles (parameters as `params` below but where an axle "
@@ -98,7 +99,7 @@ def test_inspect_shows_the_recorded_vehicle_as_a_short_table():
 
 
 def test_the_vehicle_table_lists_what_each_axle_overrides():
-    from railgrip_core.report import vehicle_table
+    from railgrip_core.analysis.report import vehicle_table
 
     params = {"adhesion_force": 22000.0, "wheel_radius": 0.42}
     record = {"mass": 86000.0, "axles": [

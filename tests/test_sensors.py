@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from railgrip_core.errors import ParameterError, ScenarioError
-from railgrip_core.sensors import Sensors, SensorSpec, SpeedReference, ToothWheel
+from railgrip_core.model.sensors import Sensors, SensorSpec, SpeedReference, ToothWheel
 
 DT = 1e-4  # physics step [s]
 PER = 10  # physics steps per sample (1 kHz samples)

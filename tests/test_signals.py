@@ -16,7 +16,7 @@ import warnings
 import pytest
 
 from conftest import PARAMS, REPO, WAIT, needs_ros, railgrip_cmd
-from railgrip_core.bag import BagRecoveryWarning, read_bag
+from railgrip_core.bagio.bag import BagRecoveryWarning, read_bag
 
 pytestmark = [needs_ros, pytest.mark.ros]
 

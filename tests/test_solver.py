@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from railgrip_core.analysis import quasi_static_threshold
-from railgrip_core.lewandowski import phi_scalar
-from railgrip_core.params import load_params_file
-from railgrip_core.profiles import TorqueProfile
-from railgrip_core.scenario import load_scenario, simulate
-from railgrip_core.solver import REST, Simulator, State, _Step, resistance_force, step
+from railgrip_core.runs.events import quasi_static_threshold
+from railgrip_core.model.lewandowski import phi_scalar
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.profiles import TorqueProfile
+from railgrip_core.runs.scenario import load_scenario, simulate
+from railgrip_core.model.solver import REST, Simulator, State, _Step, resistance_force, step
 
 PARAMS = load_params_file("config/emu_bo2222bo.yaml")
 PAPER = load_scenario("config/scenarios/paper_emu.yaml")

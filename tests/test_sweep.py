@@ -16,8 +16,8 @@ import pytest
 import yaml
 
 from conftest import PARAMS, REPO, WAIT, needs_dask, railgrip_cmd
-from railgrip_core.bag import read_bag
-from railgrip_core.scenario import load_scenario, simulate
+from railgrip_core.bagio.bag import read_bag
+from railgrip_core.runs.scenario import load_scenario, simulate
 from railgrip_core.sweep.metrics import METRICS, compute
 from railgrip_core.sweep.results import read_rows
 from railgrip_core.sweep.spec import SweepError, load_sweep
@@ -135,7 +135,7 @@ def test_metrics_of_the_paper_run_match_the_documented_figures():
 def test_a_vehicle_run_is_measured_per_axle_and_summed_up_as_the_vehicle(tmp_path):
     """The load-transfer EMU: the vehicle's onset is its first axle's, its events all axles' together; a dotted
     path varies a vehicle key."""
-    from railgrip_core.scenario import simulate_vehicle
+    from railgrip_core.runs.scenario import simulate_vehicle
     from railgrip_core.sweep.metrics import _axle_samples
     from railgrip_core.sweep.task import RunTask, run_task
     doc = yaml.safe_load((REPO / "config" / "scenarios" / "emu_full_load_transfer.yaml").read_text())

@@ -11,15 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from railgrip_core import cdr, testing
-from railgrip_core.analysis import slip_onset, vibration_intervals
-from railgrip_core.bag import BagRecoveryWarning, iter_messages
-from railgrip_core.batch import run_to_bag
+from railgrip_core.bagio import cdr
+from railgrip_core import testing
+from railgrip_core.runs.events import slip_onset, vibration_intervals
+from railgrip_core.bagio.bag import BagRecoveryWarning, iter_messages
+from railgrip_core.runs.batch import run_to_bag
 from railgrip_core.errors import BagError
-from railgrip_core.mcap_writer import Ros2BagWriter
-from railgrip_core.recording import PROVENANCE, open_topics, provenance, write_samples
-from railgrip_core.scenario import load_scenario
-from railgrip_core.solver import Simulator, steps_per_sample
+from railgrip_core.bagio.mcap_writer import Ros2BagWriter
+from railgrip_core.bagio.recording import PROVENANCE, open_topics, provenance, write_samples
+from railgrip_core.runs.scenario import load_scenario
+from railgrip_core.model.solver import Simulator, steps_per_sample
 from railgrip_core.testing import (assert_matches_resimulation, assert_no_slip, assert_vibration_onset,
                                    assert_vibrations_end, load_run, resimulate, resimulation_input)
 
@@ -449,7 +450,7 @@ def node_ticks(scenario, commands, *, timeout_s, ramp_rate, max_torque, changes=
             torques.append(m)
         applied = m
         parts.append(sim.advance(torques, per))
-    from railgrip_core.scenario import concat_samples
+    from railgrip_core.runs.scenario import concat_samples
     return concat_samples(parts)
 
 

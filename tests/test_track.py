@@ -5,8 +5,8 @@ import math
 import pytest
 
 from railgrip_core.errors import ScenarioError
-from railgrip_core.params import adhesion_preset, load_params_file
-from railgrip_core.track import LOW_ADHESION_SETS, TRACK_PRESETS, Track, track_preset
+from railgrip_core.model.params import adhesion_preset, load_params_file
+from railgrip_core.model.track import LOW_ADHESION_SETS, TRACK_PRESETS, Track, track_preset
 
 BASE = load_params_file("config/emu_bo2222bo.yaml")
 OWN = (BASE.adhesion_force, BASE.sliding_force, BASE.friction_decay_velocity)
@@ -142,8 +142,8 @@ def test_an_axle_that_starts_on_a_segment_has_its_grip_from_the_first_step():
     crosses an edge: the same run as the axles' own T0, T01 scaled by the factor, with no track (bit for bit)."""
     import numpy as np
 
-    from railgrip_core.plant import Plant
-    from railgrip_core.vehicle import Vehicle, Wheelset
+    from railgrip_core.model.plant import Plant
+    from railgrip_core.model.vehicle import Vehicle, Wheelset
 
     p = load_params_file("config/emu_bo2222bo.yaml")
     factor = 0.5
@@ -167,8 +167,8 @@ def test_a_trailing_axle_enters_a_segment_whose_edge_rounds_below_it():
 
     import numpy as np
 
-    from railgrip_core.plant import Plant
-    from railgrip_core.vehicle import Vehicle, VehicleState, Wheelset
+    from railgrip_core.model.plant import Plant
+    from railgrip_core.model.vehicle import Vehicle, VehicleState, Wheelset
 
     assert 68.1 - 68.0 < 0.1  # the rounding this test is about
     p = load_params_file("config/emu_bo2222bo.yaml")

@@ -1,4 +1,4 @@
-"""The whole vehicle (railgrip_core.vehicle, railgrip_core.plant): N axles on one body.
+"""The whole vehicle (railgrip_core.model.vehicle, railgrip_core.model.plant): N axles on one body.
 
 Oracles: the single-axle solver (N identical axles on N*m are N copies of it), the reference step against the
 fast path (bit for bit), the momentum balance (contact forces cancel exactly), invariants per axle, and
@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from railgrip_core.errors import ScenarioError
-from railgrip_core.params import load_params_file
-from railgrip_core.plant import Plant
-from railgrip_core.profiles import TorqueProfile
-from railgrip_core.scenario import load_scenario, make_plant, scenario_from_doc, simulate, simulate_vehicle
-from railgrip_core.solver import Simulator, State
-from railgrip_core.vehicle import Wheelset, Vehicle, VehicleState, vehicle_step
+from railgrip_core.model.params import load_params_file
+from railgrip_core.model.plant import Plant
+from railgrip_core.model.profiles import TorqueProfile
+from railgrip_core.runs.scenario import load_scenario, make_plant, scenario_from_doc, simulate, simulate_vehicle
+from railgrip_core.model.solver import Simulator, State
+from railgrip_core.model.vehicle import Wheelset, Vehicle, VehicleState, vehicle_step
 
 PARAMS = load_params_file("config/emu_bo2222bo.yaml")
 PAPER = load_scenario("config/scenarios/paper_emu.yaml")
@@ -70,11 +70,11 @@ def test_fast_path_and_reference_step_agree_bit_for_bit():
 
 @pytest.mark.parametrize("name", ["emu_full_wet_patch", "emu_full_load_transfer"])
 def test_compiled_loop_and_python_path_agree_bit_for_bit(name):
-    """The steps through the numba-compiled loop (railgrip_core.stick_loop: all-adhering and slipping steps) and
+    """The steps through the numba-compiled loop (railgrip_core.model.stick_loop: all-adhering and slipping steps) and
     through the pure-Python path give the same bits: drive lag and power limit, track edges, load transfer,
     slips and their onset times, sampling."""
     pytest.importorskip("numba")
-    from railgrip_core import stick_loop
+    from railgrip_core.model import stick_loop
     if stick_loop.compiled() is None:
         pytest.skip("the compiled loop is switched off (RAILGRIP_NUMBA=0)")
     scenario = dataclasses.replace(load_scenario(f"config/scenarios/{name}.yaml"), duration=8.0 if "wet" in name else 5.0)
@@ -302,7 +302,7 @@ def test_four_axles_on_a_wet_patch_converge_at_second_order(capsys):
 # --- the batch path: bag, toolkit, re-simulation ---------------------------------------------------------------
 
 def test_a_vehicle_bag_from_simulate_resimulates_bit_for_bit_and_reads_per_axle(tmp_path):
-    from railgrip_core.batch import run_to_bag
+    from railgrip_core.runs.batch import run_to_bag
     from railgrip_core.testing import assert_matches_resimulation, assert_slips_before, load_run, onset_time
 
     scenario = scenario_from_doc(short_patch_doc(10000.0, duration=2.5), "config", "<patch>")
@@ -315,8 +315,8 @@ def test_a_vehicle_bag_from_simulate_resimulates_bit_for_bit_and_reads_per_axle(
     np.testing.assert_array_equal(run.axle(2).wheel_speed, samples.wheel_speed[:, 1])
     np.testing.assert_array_equal(run.vehicle_position, samples.vehicle_position)
     # and the comparison does see a difference of one ulp-sized change on one axle
-    from railgrip_core.resim import resimulate_vehicle
-    from railgrip_core.vehicle_resim import vehicle_differences
+    from railgrip_core.runs.resim import resimulate_vehicle
+    from railgrip_core.runs.vehicle_resim import vehicle_differences
     again = resimulate_vehicle(run, "scenario")
     nudged = again.wheel_speed.copy()
     nudged[100, 2] = np.nextafter(nudged[100, 2], np.inf)

@@ -17,21 +17,22 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from railgrip_core import cdr, testing
-from railgrip_core.analysis import slip_onset, vibration_intervals
-from railgrip_core.bag import JointStates, bag_topics, iter_messages, read_bag
-from railgrip_core.batch import run_to_bag
-from railgrip_core.mcap_writer import Ros2BagWriter
-from railgrip_core.params import load_params_file as load_params
-from railgrip_core.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
+from railgrip_core.bagio import cdr
+from railgrip_core import testing
+from railgrip_core.runs.events import slip_onset, vibration_intervals
+from railgrip_core.bagio.bag import JointStates, bag_topics, iter_messages, read_bag
+from railgrip_core.runs.batch import run_to_bag
+from railgrip_core.bagio.mcap_writer import Ros2BagWriter
+from railgrip_core.model.params import load_params_file as load_params
+from railgrip_core.bagio.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
                                      write_samples, write_vehicle_samples)
-from railgrip_core.scenario import load_scenario
-from railgrip_core.solver import Samples
+from railgrip_core.runs.scenario import load_scenario
+from railgrip_core.model.solver import Samples
 from railgrip_core.testing import (assert_no_slip, assert_slips_before, assert_vibration_onset,
                                    assert_vibrations_end, load_run)
-from railgrip_core.topics import (ALL_TOPICS, STATE_TOPICS, axle_topic, find_vehicles, joint_names,
+from railgrip_core.bagio.topics import (ALL_TOPICS, STATE_TOPICS, axle_topic, find_vehicles, joint_names,
                                   measured_wheel_speed_topic, vehicle_topics)
-from railgrip_core.vehicle_samples import VehicleSamples
+from railgrip_core.model.vehicle_samples import VehicleSamples
 
 PERIOD_NS = 1_000_000  # 1 kHz publish
 N_PERIODS = 3000

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from conftest import PARAMS, needs_ros, output, wait_for
-from railgrip_core.topics import joint_names, vehicle_topics
+from railgrip_core.bagio.topics import joint_names, vehicle_topics
 
 pytestmark = [needs_ros, pytest.mark.ros]
 
@@ -111,7 +111,7 @@ def test_run_fast_of_a_vehicle_scenario_gives_each_axle_its_table_and_resimulate
     """`railgrip run --fast` (sim + driver over DDS, lock-step) on a two-axle scenario with one table per axle."""
     import numpy as np
 
-    from railgrip_core.scenario import load_scenario, simulate_vehicle
+    from railgrip_core.runs.scenario import load_scenario, simulate_vehicle
     from railgrip_core.testing import assert_matches_resimulation, load_run
 
     path = tmp_path / "two.yaml"

@@ -8,10 +8,10 @@ import yaml
 
 from conftest import PARAMS, REPO
 from railgrip_core.errors import ScenarioError
-from railgrip_core.params import load_params_file
-from railgrip_core.recording import vehicle_sample_payloads, vehicle_sample_topics, write_vehicle_samples
-from railgrip_core.scenario import load_scenario, load_vehicle_file, scenario_from_doc, simulate_vehicle
-from railgrip_core.vehicle import vehicle_as_dict
+from railgrip_core.model.params import load_params_file
+from railgrip_core.bagio.recording import vehicle_sample_payloads, vehicle_sample_topics, write_vehicle_samples
+from railgrip_core.runs.scenario import load_scenario, load_vehicle_file, scenario_from_doc, simulate_vehicle
+from railgrip_core.model.vehicle import vehicle_as_dict
 
 P = load_params_file(PARAMS)
 WET = REPO / "config" / "scenarios" / "emu_full_wet_patch.yaml"
@@ -75,7 +75,7 @@ def test_missing_vehicle_file_is_named(tmp_path):
 
 
 def _patch_plant():
-    from railgrip_core.scenario import make_plant
+    from railgrip_core.runs.scenario import make_plant
     return make_plant(load_scenario(WET))
 
 

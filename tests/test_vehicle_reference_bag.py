@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from railgrip_core import testing
-from railgrip_core.scenario import load_scenario, simulate_vehicle
+from railgrip_core.runs.scenario import load_scenario, simulate_vehicle
 from railgrip_core.testing import assert_slips_before, assert_vibration_onset, load_run
 
 ROOT = Path(__file__).resolve().parent.parent

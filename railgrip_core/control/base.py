@@ -180,7 +180,7 @@ def resolve_params(cls: type[Controller], given: Mapping[str, Any],
 
 def no_wheel_reading(m: Measurement, k: int) -> bool:
     """Axle k's wheel speed reads exactly 0 while the speed reference says the vehicle moves: a tooth wheel
-    without a reading (before its second edge, or after its standstill timeout; railgrip_core.sensors), not a
+    without a reading (before its second edge, or after its standstill timeout; railgrip_core.model.sensors), not a
     wheel at rest.  A rate taken across such a reading (0 -> 2.4 rad/s in one period at 1 m/s) is no
     acceleration, so the laws restart their derivatives after one.  Exact sensors never give it in traction."""
     return m.wheel_speed[k] == 0.0 and m.vehicle_speed > 0.0

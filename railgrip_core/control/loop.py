@@ -1,4 +1,4 @@
-"""The closed loop in-process: a plant (the Plant contract of railgrip_core.plant), a controller, the driver's
+"""The closed loop in-process: a plant (the Plant contract of railgrip_core.model.plant), a controller, the driver's
 demand.
 
 Timing (one control period P_c = k publish periods, k a whole number):
@@ -22,10 +22,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..command_rule import accepted, hold_then_ramp, ramp_drop
+from ..model.command_rule import accepted, hold_then_ramp, ramp_drop
 from ..errors import ControllerError, ParameterError
-from ..timebase import rate_to_period_ns
-from ..vehicle_samples import VehicleSamples
+from ..model.timebase import rate_to_period_ns
+from ..model.vehicle_samples import VehicleSamples
 from .base import Controller, Measurement
 
 DemandFn = Callable[[float], "float | Sequence[float]"]
@@ -172,7 +172,7 @@ def checked_command(controller: Controller, m: Measurement, name: str):
 
 
 class _Fallback:
-    """The node's command rule (railgrip_core.command_rule) after a controller error: the last valid command
+    """The node's command rule (railgrip_core.model.command_rule) after a controller error: the last valid command
     holds until `timeout_ns` after it was given, then each step lowers |M| by `drop` [N·m] to zero."""
 
     def __init__(self, timeout_ns: int, drop: float):

@@ -3,7 +3,7 @@ the low-speed start the reference laws share.
 
 Below v_edge = 2 pi r f_c / ppr (2.6 m/s for the EMU's 0.42 m wheel, 100 pulses, 100 Hz) the measured wheel
 speed is a staircase: edge timing holds the speed of the last interval until the next edge (and lets it decay
-once that edge is overdue, railgrip_core.sensors).  A slip *ratio* (r omega - v_ref) / v_ref is then 0/0 at the
+once that edge is overdue, railgrip_core.model.sensors).  A slip *ratio* (r omega - v_ref) / v_ref is then 0/0 at the
 start, and a rate taken between samples is 0 for most periods and (a jump over one period) for the next: a
 spin-up of 10 m/s^2 or more out of a wheel that accelerates at 0.5 m/s^2.  Conventional slip/slide protection
 does not use a ratio there: it compares the motored wheelset's speed with the train's as an absolute speed

@@ -31,7 +31,7 @@ from collections import deque
 from typing import Sequence
 
 from ..errors import ControllerError
-from ..timebase import rate_to_period_ns
+from ..model.timebase import rate_to_period_ns
 from .base import Controller, Measurement
 from .loop import checked_command, control_steps
 

@@ -1,7 +1,7 @@
 """A bridge, for tests and studies until the whole-vehicle plant exists: the single-axle
-`railgrip_core.solver.Simulator` behind the Plant contract (`advance(demands (n_steps, N), steps_per_sample)
+`railgrip_core.model.solver.Simulator` behind the Plant contract (`advance(demands (n_steps, N), steps_per_sample)
 -> VehicleSamples`, `n_axles`, `dt`, `time_ns`) with N = 1 and exact sensors (the measured signals are the true
-values).  `railgrip_core.plant.Plant` replaces it.
+values).  `railgrip_core.model.plant.Plant` replaces it.
 
 Positions (vehicle position, wheel angle) are integrated from the samples by the trapezoidal rule at the
 publish rate: good enough for the distance metrics, not the solver's own quantity.  `adhesion_changes`
@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import ModelParams
-from ..solver import REST, Simulator, State
-from ..vehicle_samples import VehicleSamples
+from ..model.params import ModelParams
+from ..model.solver import REST, Simulator, State
+from ..model.vehicle_samples import VehicleSamples
 
 
 class SingleAxlePlant:

@@ -36,10 +36,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..analysis import holding_torque
+from ..runs.events import holding_torque
 from ..errors import RailgripError
-from ..params import load_params_file
-from ..scenario import Scenario, scenario_from_doc
+from ..model.params import load_params_file
+from ..runs.scenario import Scenario, scenario_from_doc
 from .spec import SweepError, read_yaml
 
 _KEYS = ("parameters", "duration", "physics_rate", "publish_rate", "drive", "contact", "seed", "vehicles",

@@ -2,7 +2,7 @@
 
 Every metric is a float in SI units; `nan` means "does not apply to this run" (no slip: no onset time),
 `inf` for `vibration_end` / `vibration_duration` means the vibrations had not ended when the run did.
-The analysis behind them is `railgrip_core.analysis` (onset, slip events, vibration intervals).
+The analysis behind them is `railgrip_core.runs.events` (onset, slip events, vibration intervals).
 
 | metric | unit | meaning |
 |---|---|---|
@@ -31,9 +31,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..analysis import DEFAULT_MAX_GAP, Onset, VibrationInterval, slip_events, slip_onset, vibration_intervals
-from ..params import ModelParams
-from ..solver import Samples
+from ..runs.events import DEFAULT_MAX_GAP, Onset, VibrationInterval, slip_events, slip_onset, vibration_intervals
+from ..model.params import ModelParams
+from ..model.solver import Samples
 
 NAN = float("nan")
 INF = float("inf")

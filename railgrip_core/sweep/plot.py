@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..params import UNITS
+from ..model.params import UNITS
 from .metrics import METRICS
 from .results import RESULTS, read_rows
 from .spec import SweepSpec

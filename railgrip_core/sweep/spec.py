@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 from ..errors import RailgripError
-from ..scenario import load_scenario
+from ..runs.scenario import load_scenario
 from .metrics import METRICS
 from .variation import Knob, VariationError, resolve
 

@@ -11,8 +11,8 @@ import time
 from dataclasses import dataclass, field
 
 from .. import __version__
-from ..batch import run_to_bag
-from ..scenario import Scenario, simulate, simulate_vehicle
+from ..runs.batch import run_to_bag
+from ..runs.scenario import Scenario, simulate, simulate_vehicle
 from .metrics import compute
 
 OK = "ok"

@@ -1,7 +1,7 @@
 """How a varied name changes a scenario: the one place that turns a run's values into a `Scenario`.
 
 A name is one of
-* a model parameter (`railgrip_core.params.FIELD_NAMES`, e.g. `sliding_force`): applied as a parameter
+* a model parameter (`railgrip_core.model.params.FIELD_NAMES`, e.g. `sliding_force`): applied as a parameter
   override, exactly like `railgrip simulate --set NAME=VALUE`;
 * `torque_scale`: multiplies every torque value of the scenario's `torque` table [-];
 * a dotted path into the scenario document (`initial_state.vehicle_speed`, `torque.1.1`, `controller.kp`,
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..params import FIELD_NAMES
-from ..scenario import Scenario, scenario_from_doc
-from ..solver import State
+from ..model.params import FIELD_NAMES
+from ..runs.scenario import Scenario, scenario_from_doc
+from ..model.solver import State
 
 TORQUE_SCALE = "torque_scale"
 
