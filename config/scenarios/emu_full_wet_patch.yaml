@@ -6,7 +6,7 @@
 # patch from 20 m to 200 m with 0.6 of it (T0 = 13.2 kN, T01 = 7.92 kN; threshold ~12.9 kN·m).  The driver
 # demands 16 kN·m per axle from 1 m/s: held on the dry rail, above the patch's limit.  Each axle meets the
 # patch at its own time (x(t) = 20 m + its position): it slips at once, because its |T| (~18.5 kN) is above
-# the patch's T0 (railgrip_core.plant: a change of adhesion under an adhering axle above the new T0 is an onset).
+# the patch's T0 (railgrip_core.model.plant: a change of adhesion under an adhering axle above the new T0 is an onset).
 # The 500 kW limit (axle torque <= P/omega) does not bite below ~12.5 m/s; the drive lags by 20 ms.
 parameters: ../emu_bo2222bo.yaml
 duration: 16.0                # [s]
