@@ -60,7 +60,8 @@ def scenario_file(tmp: Path, n_axles: int, rate: float, seconds: float, controll
 
 
 def _role(cmdline: list[str]) -> str | None:
-    if "railgrip_core.bagio.bag_process" in cmdline:
+    # the bag writer child, under its module name in this tree or in an older --tree (before the bagio/ folder)
+    if "railgrip_core.bagio.bag_process" in cmdline or "railgrip_core.bag_process" in cmdline:
         return "bag"
     if "railgrip_ros.cli" in cmdline:
         i = cmdline.index("railgrip_ros.cli")
