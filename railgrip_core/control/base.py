@@ -62,6 +62,7 @@ class Param:
     minimum: float = 0.0
     maximum: float = math.inf
     positive: bool = False  #: strictly greater than `minimum`
+    choices: tuple[float, ...] = ()  #: if given, the only admissible values (a switch: (0.0, 1.0))
 
 
 class Controller:
@@ -170,6 +171,9 @@ def resolve_params(cls: type[Controller], given: Mapping[str, Any],
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ParameterError(field, value, f"must be a finite number [{p.unit}]")
         value = float(value)
+        if p.choices and value not in p.choices:
+            raise ParameterError(field, value, f"must be one of {', '.join(f'{c:g}' for c in p.choices)} [{p.unit}]"
+                                 f" ({p.meaning})")
         if value < p.minimum or (p.positive and value == p.minimum) or value > p.maximum:
             low = ">" if p.positive else ">="
             high = f" and <= {p.maximum!r}" if math.isfinite(p.maximum) else ""

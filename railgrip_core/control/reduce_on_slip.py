@@ -5,7 +5,11 @@ Law, per axle, at each control instant t (a_s, v_s from the measurements only):
 
     v_s = r*omega_meas - v_ref                               measured slip speed [m/s] (v_ref low-passed
                                                              with speed_filter_time, a_s with slip_filter_time)
-    a_s = d v_s / dt                                         its rate, backward difference [m/s^2]
+    a_s = d v_s / dt                                         its rate, backward difference [m/s^2]; with
+                                                             slip_rate_from_rates = 1 instead
+    a_s = d(r*omega_meas)/dt - a_ref                         the wheel's rate (backward difference, low-passed
+                                                             with slip_filter_time) minus the rate state
+                                                             a_ref of the speed reference's filter
     slip  <=>  a_s > slip_acceleration_threshold  or  v_s > slip_speed_threshold + slip_ratio_threshold*v_ref
     on slip: cap := max(reduction_factor * last_command, min_fraction * demand), again every
              update_interval while the slip lasts (the cut compounds);
@@ -38,6 +42,15 @@ Detection thresholds: in adhesion the slip speed is the creep alpha*V*T (4.5 % o
 paper's EMU) and changes slowly; a frictional slip releases the wheel (T drops from T0 to T01), which then
 accelerates at 2 r (T0 - T01) r / J ~ 2.6 m/s^2 more than in adhesion.  The defaults sit between the two.
 Below low_speed (off by default) the slip test is the shared low-speed one (low_speed.py).
+
+Why a_s from the rates: the ramp tracker of v_ref (signals.RampTracker, tau = speed_tracking_time) predicts
+v + a_ref h and corrects the value by 2h/tau of the residual e and the rate a_ref by h/tau^2 of it, so the
+backward difference of the tracked v_ref is the old a_ref + 2e/tau: before the low-pass the difference form is
+the rates form plus e (2/tau - h/tau^2).  A radar error thus enters a_s at 6.6 m/s^2 per m/s of residual
+(tau = 0.3 s, 100 Hz; 0.2 m/s gives 1.3 m/s^2, above the 1.0 m/s^2 test on rail that holds), the rate state
+only by the 0.11 per period of it that it integrates: for white noise of 0.06 m/s (1 % at 6 m/s) the difference
+has a standard deviation of 0.41 m/s^2, the rate state 0.018 m/s^2.  A slip is the wheel's own acceleration,
+which both forms see whole.
 """
 
 from __future__ import annotations
@@ -102,6 +115,13 @@ class ReduceOnSlip(PerAxleController):
         "slip_filter_time": Param(0.05, 's',
             'low-pass time constant of the slip acceleration; 0 = none',
             "50 ms: a tooth wheel's edge timing at 26 ms per pulse at 1 m/s; 0 in exact_sensor"),
+        "slip_rate_from_rates": Param(1.0, '-',
+            'what the slip acceleration is made from: 1 = the wheel rate d(r*omega)/dt minus the speed '
+            "reference filter's rate state; 0 = the backward difference of r*omega - v_ref",
+            '1: a radar error enters the difference of the tracked v_ref as a rate of up to 2e/tau and fired the '
+            'test on rail that holds (held-out family: 25.0 % rolling onto wet, 49.5 % at 50 Hz control); 0 in '
+            'exact_sensor (docs/control.md)',
+            choices=(0.0, 1.0)),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
         "low_speed": replace(LOW_SPEED, default=0.0, source=(
@@ -119,8 +139,8 @@ class ReduceOnSlip(PerAxleController):
             "slip_ratio_threshold": 0.06, "stable_slip_acceleration": 0.2, "update_interval": 0.05,
             "reduction_factor": 0.8, "release_interval": 0.3, "release_multiplier": 1.02, "min_fraction": 0.025,
             "release_slip_fraction": 1.0, "release_filter_time": 0.0, "recut_slip_acceleration": 0.0,
-            "restore_fraction": 0.0, "slip_filter_time": 0.0, "speed_filter_time": 0.0, "speed_tracking_time": 0.0,
-            "low_speed": 0.0},
+            "restore_fraction": 0.0, "slip_filter_time": 0.0, "slip_rate_from_rates": 0.0, "speed_filter_time": 0.0,
+            "speed_tracking_time": 0.0, "low_speed": 0.0},
     }
 
     def new_axle(self) -> "_AxleState":
@@ -153,7 +173,10 @@ class ReduceOnSlip(PerAxleController):
         if a.no_reading:  # the last sample had no wheel speed: no rate across it
             a.slip_rate.reset()
         a.no_reading = no_wheel_reading(m, k)
-        slip_rate = a.slip_rate(t, v_s)
+        if self.slip_rate_from_rates:  # the wheel's rate minus the reference filter's rate state
+            slip_rate = a.slip_rate(t, m.wheel_radius[k] * m.wheel_speed[k]) - a.reference.rate
+        else:  # the backward difference of v_s, the tracked v_ref's correction steps in it
+            slip_rate = a.slip_rate(t, v_s)
         v_s_filtered = a.release_speed(t, v_s)
         if a.low.active(m.vehicle_speed):
             # below the speed of one tooth-wheel edge per period: a rate between samples is a staircase's
