@@ -119,15 +119,15 @@ class ReduceOnSlip(PerAxleController):
             'what the slip acceleration is made from: 1 = the wheel rate d(r*omega)/dt minus the speed '
             "reference filter's rate state; 0 = the backward difference of r*omega - v_ref",
             '1: a radar error enters the difference of the tracked v_ref as a rate of up to 2e/tau and fired the '
-            'test on rail that holds (held-out family: 25.0 % rolling onto wet, 49.5 % at 50 Hz control); 0 in '
-            'exact_sensor (docs/control.md)',
+            'test on rail that holds (held-out family with 0: 25.0 % rolling onto wet, 49.5 % at 50 Hz control; '
+            'with 1: 84.8 / 85.2 %); 0 in exact_sensor (docs/control.md)',
             choices=(0.0, 1.0)),
         "speed_filter_time": SPEED_FILTER,
         "speed_tracking_time": SPEED_TRACKING,
         "low_speed": replace(LOW_SPEED, default=0.0, source=(
             "off: with the tracked v_ref and the 50 ms slip_filter_time the law's own detection starts from rest "
-            "(family: 82.8 % / 0.58 s from rest on wet); 5 m/s cut the far-above demands rolling at 4 m/s to "
-            "25-29 % against 62-75 % (docs/control.md)")),
+            "(family: 80.3 % / 0.63 s from rest on wet, 68.7 % with 5 m/s); 5 m/s cut the far-above demands rolling "
+            "at 4 m/s to 29 % against 64-76 % (docs/control.md)")),
         "low_speed_slip": LOW_SPEED_SLIP,
         "low_speed_acceleration": LOW_SPEED_ACCELERATION,
     }
