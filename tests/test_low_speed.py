@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from railgrip_core.control import (CONTROLLERS, CURRENT_DEFAULTS, LEGACY_DEFAULTS, Measurement, as_recorded,
-                                   controller_from_mapping, to_record)
+from railgrip_core.control import (CONTROLLERS, CURRENT_DEFAULTS, FIRST_FAMILY, LEGACY_DEFAULTS, Measurement,
+                                   as_recorded, controller_from_mapping, to_record)
 from railgrip_core.control.low_speed import EdgeRate, LowSpeedSlip
 from railgrip_core.errors import ParameterError
 from railgrip_core.model.params import load_params_file
@@ -116,13 +116,50 @@ def test_an_unknown_set_of_defaults_is_named():
 
 def test_a_recorded_mapping_without_a_set_is_the_legacy_one_and_a_recording_names_its_own():
     assert as_recorded({"type": "slip_speed"})["defaults"] == LEGACY_DEFAULTS
-    assert as_recorded({"type": "slip_speed", "defaults": CURRENT_DEFAULTS})["defaults"] == CURRENT_DEFAULTS
-    assert to_record({"type": "slip_speed"}) == {"type": "slip_speed", "defaults": CURRENT_DEFAULTS}
-    assert as_recorded(to_record({"type": "slip_speed"}))["defaults"] == CURRENT_DEFAULTS
+    for name, cls in CONTROLLERS.items():
+        extra = {"inertia": 1210.0} if name == "observer" else {}
+        recorded = to_record({"type": name, "rate": 100.0, **extra})
+        # the set named and every value it gave listed, so a later change of the registered defaults cannot move it
+        assert recorded["defaults"] == CURRENT_DEFAULTS and recorded["rate"] == 100.0
+        assert {k: recorded[k] for k in cls.PARAMETERS} == controller_from_mapping(recorded).params
+        assert as_recorded(recorded) == recorded
+        assert controller_from_mapping(as_recorded(recorded)).params == \
+            controller_from_mapping({"type": name, **extra}).params
+        # a set named explicitly is listed the same way, a value given wins over it
+        exact = to_record({"type": name, "defaults": LEGACY_DEFAULTS, "low_speed": 2.0, **extra})
+        assert exact["defaults"] == LEGACY_DEFAULTS and exact["low_speed"] == 2.0
+        assert controller_from_mapping(exact).params == controller_from_mapping(
+            {"type": name, "defaults": LEGACY_DEFAULTS, "low_speed": 2.0, **extra}).params
+
+
+def test_a_recording_keeps_a_mapping_it_cannot_resolve_as_given():
+    assert to_record({"type": "no_such_law", "gain": 1.0}) == {"type": "no_such_law", "gain": 1.0,
+                                                               "defaults": CURRENT_DEFAULTS}
+    assert to_record({"type": "slip_speed", "defaults": "tuned"}) == {"type": "slip_speed", "defaults": "tuned"}
+
+
+def test_a_recording_that_names_the_family_without_its_values_follows_the_first_family():
+    """Recordings of 2026-12-19 named `defaults: family` but listed only the values given: they re-simulate with
+    the registered defaults of that day (base.FIRST_FAMILY), not with today's.  The snapshot lists every parameter
+    that has a default, so a parameter added later cannot fall through to its new default."""
+    for name, cls in CONTROLLERS.items():
+        snapshot = cls.DEFAULT_SETS[FIRST_FAMILY]
+        assert set(snapshot) == {k for k, p in cls.PARAMETERS.items() if p.default is not None}, name
+        extra = {"inertia": 1210.0} if name == "observer" else {}
+        old = as_recorded({"type": name, "defaults": CURRENT_DEFAULTS, **extra})
+        assert old["defaults"] == FIRST_FAMILY
+        params = controller_from_mapping(old).params
+        assert {k: params[k] for k in snapshot} == snapshot
+    # the one registered default that moved since: reduce_on_slip's slip acceleration from the rates
+    old = controller_from_mapping(as_recorded({"type": "reduce_on_slip", "defaults": CURRENT_DEFAULTS})).params
+    now = controller_from_mapping({"type": "reduce_on_slip"}).params
+    assert old["slip_rate_from_rates"] == 0.0 and now["slip_rate_from_rates"] == 1.0
+    assert {k: v for k, v in old.items() if k != "slip_rate_from_rates"} == \
+        {k: v for k, v in now.items() if k != "slip_rate_from_rates"}
 
 
 def test_a_batch_bag_names_the_set_it_ran_with_and_re_simulates_by_its_controller(tmp_path):
-    """`railgrip simulate --out` records `defaults: family` for a scenario that gives none, so the bag
+    """`railgrip simulate --out` records `defaults: family` and its values for a scenario that gives none, so the bag
     re-simulates by its controller with the registered defaults (not with `exact_sensor`, the set of recorded
     mappings without a name) bit for bit."""
     import subprocess
@@ -147,5 +184,7 @@ def test_a_batch_bag_names_the_set_it_ran_with_and_re_simulates_by_its_controlle
                           timeout=300, cwd=REPO)
     assert done.returncode == 0, done.stderr
     run = load_run(bag)
-    assert run.provenance["controller"] == {"type": "observer", "rate": 100.0, "defaults": CURRENT_DEFAULTS}
+    recorded = run.provenance["controller"]
+    assert recorded == to_record(scenario["controller"])
+    assert recorded["defaults"] == CURRENT_DEFAULTS and recorded["drop_fraction"] == 0.15  # the values listed
     assert assert_matches_resimulation(run, input="scenario") == "scenario"

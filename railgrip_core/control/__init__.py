@@ -13,7 +13,8 @@ import importlib
 from typing import Any, Mapping, Sequence
 
 from ..errors import ParameterError, ScenarioError
-from .base import CURRENT_DEFAULTS, LEGACY_DEFAULTS, Controller, Measurement, Param, PerAxleController
+from .base import (CURRENT_DEFAULTS, FIRST_FAMILY, LEGACY_DEFAULTS, Controller, Measurement, Param, PerAxleController,
+                   check_defaults)
 from .observer import ObserverPeakSeeking
 from .reduce_on_slip import ReduceOnSlip
 from .slip_speed import SlipSpeed
@@ -69,18 +70,37 @@ def controller_from_mapping(doc: Any, source: str | None = None) -> Controller:
 def as_recorded(doc: Any) -> Any:
     """A `controller:` mapping from a recording (a bag's provenance), resolved as it was recorded: without
     `defaults` it was recorded before sets of defaults were named, so its unset parameters follow
-    LEGACY_DEFAULTS (the defaults of every bag in bags/control/); with it, that set."""
-    if not isinstance(doc, Mapping) or "defaults" in doc:
+    LEGACY_DEFAULTS (the defaults of every bag in bags/control/); naming CURRENT_DEFAULTS without listing every
+    parameter it resolved to, it was recorded before `to_record` listed them, so they follow the snapshot
+    FIRST_FAMILY where its class keeps one; otherwise the set it names."""
+    if not isinstance(doc, Mapping):
         return doc
-    return {**doc, "defaults": LEGACY_DEFAULTS}
+    if "defaults" not in doc:
+        return {**doc, "defaults": LEGACY_DEFAULTS}
+    if doc["defaults"] == CURRENT_DEFAULTS:
+        cls = controller_class(doc.get("type"))
+        listed = all(key in doc for key, p in cls.PARAMETERS.items() if p.default is not None)
+        if not listed and FIRST_FAMILY in cls.DEFAULT_SETS:
+            return {**doc, "defaults": FIRST_FAMILY}
+    return doc
 
 
 def to_record(doc: Any) -> Any:
-    """A `controller:` mapping as a recording keeps it: with the set of defaults it runs with named, so
-    `as_recorded` gives it the same parameters whatever the registered defaults become."""
-    if not isinstance(doc, Mapping) or "defaults" in doc:
+    """A `controller:` mapping as a recording keeps it: the set of defaults it runs with named (CURRENT_DEFAULTS
+    unless it names one) and every parameter that set gives listed with its value, so `as_recorded` gives it the
+    same parameters whatever the registered defaults become.  Parameters without a default (the physical
+    constants the scenario fills in) stay as given.  A mapping whose type or set is unknown is kept as given, with
+    the set named: recording it is no place to refuse it (the controller's own start does, naming the field)."""
+    if not isinstance(doc, Mapping):
         return doc
-    return {**doc, "defaults": CURRENT_DEFAULTS}
+    try:
+        cls = controller_class(doc.get("type"))
+        name = check_defaults(cls, doc.get("defaults", CURRENT_DEFAULTS))
+    except (ParameterError, ScenarioError):
+        return {"defaults": CURRENT_DEFAULTS, **doc}
+    preset = cls.DEFAULT_SETS.get(name, {}) if name != CURRENT_DEFAULTS else {}
+    resolved = {key: preset.get(key, p.default) for key, p in cls.PARAMETERS.items() if key not in doc}
+    return {**doc, "defaults": name, **{key: value for key, value in resolved.items() if value is not None}}
 
 
 # Controller parameters that are physical constants of the axle: the name a controller declares in PARAMETERS
@@ -123,7 +143,7 @@ def controller_from_scenario(doc: Any, source: str, publish_rate: float,
     return controller
 
 
-__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "LEGACY_DEFAULTS", "as_recorded", "to_record", "Controller",
+__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "FIRST_FAMILY", "LEGACY_DEFAULTS", "as_recorded", "to_record", "Controller",
            "Measurement", "Param", "PerAxleController", "controller_class",
            "controller_from_mapping", "controller_from_scenario", "register", "PHYSICAL_CONSTANTS",
            "with_physical_constants"]

@@ -27,6 +27,10 @@ from ..errors import ParameterError
 # `defaults` follows on re-simulation (each class lists them whole in DEFAULT_SETS).
 CURRENT_DEFAULTS = "family"
 LEGACY_DEFAULTS = "exact_sensor"
+# The registered defaults as they stood when recordings first named `family` (2026-12-19) but did not yet list
+# the values it resolved to: a recorded mapping that names `family` without listing every parameter follows
+# this snapshot on re-simulation (control.as_recorded), since the registered defaults have moved since.
+FIRST_FAMILY = "family_2026_12_19"
 
 
 @dataclass(frozen=True)

@@ -58,8 +58,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from .base import (LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController, clip_traction,
-                   no_wheel_reading)
+from .base import (FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController,
+                   clip_traction, no_wheel_reading)
 from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
@@ -177,6 +177,14 @@ class ObserverPeakSeeking(PerAxleController):
             "resume_fraction": 0.95, "probe_rate": 200.0, "min_speed": 0.0, "dwell_fraction": 0.95,
             "dwell_probe_rate": 200.0, "spin_excess": 0.0, "spin_mean_time": 0.5, "filter_time": 0.0,
             "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
+        # the registered defaults of the first recordings that named `family` (base.FIRST_FAMILY)
+        FIRST_FAMILY: {"drop_fraction": 0.15, "min_drop": 800.0, "detection_window": 0.03, "backoff_factor": 0.75,
+            "force_backoff": 0.8, "dwell_backoff": 0.75, "detection_delay": 0.08, "slip_force_ratio": 0.85,
+            "probe_confirm_time": 0.15, "recut_force_backoff": 0.2, "hold_time": 0.2, "spin_growth": 0.05,
+            "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0, "resume_fraction": 0.85,
+            "probe_rate": 5000.0, "min_speed": 0.0, "dwell_fraction": 0.98, "dwell_probe_rate": 15.0,
+            "spin_excess": 0.1, "spin_mean_time": 0.5, "filter_time": 0.015, "speed_filter_time": 0.0,
+            "speed_tracking_time": 0.3, "low_speed": 5.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
 
     def new_axle(self) -> "_AxleState":

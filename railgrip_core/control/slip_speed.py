@@ -28,7 +28,7 @@ edge is read (low_speed.py).
 
 from __future__ import annotations
 
-from .base import LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Controller, Measurement, Param, clip_traction
+from .base import FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Controller, Measurement, Param, clip_traction
 from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import speed_reference_filter
 
@@ -59,6 +59,10 @@ class SlipSpeed(Controller):
     DEFAULT_SETS = {
         LEGACY_DEFAULTS: {"slip_ratio": 0.042, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
             "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
+        # the registered defaults of the first recordings that named `family` (base.FIRST_FAMILY)
+        FIRST_FAMILY: {"slip_ratio": 0.025, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
+            "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
+            "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
 
     def reset(self) -> None:
