@@ -213,15 +213,12 @@ def open_vehicle_topics(writer: Ros2BagWriter, n_axles: int, namespace: str = "/
         writer.add_topic(qualified(topic, namespace), msgtype)
 
 
-_VEHICLE_SAMPLE_SHAPES = {f: 1 for f in ("time_ns", "vehicle_speed", "vehicle_position", "measured_vehicle_speed")}
-
-
 def _check_vehicle_samples(samples) -> tuple[int, int]:
     """(n periods, N axles), or a ValueError naming the field whose shape does not fit."""
     n, n_axles = len(samples.time_ns), samples.n_axles
     for name in samples.__dataclass_fields__:
         shape = np.shape(getattr(samples, name))
-        want = (n,) if _VEHICLE_SAMPLE_SHAPES.get(name) else (n, n_axles)
+        want = samples.shape_of(name)
         if shape != want:
             raise ValueError(f"VehicleSamples `{name}` must have shape {want}, got {shape}")
     return n, n_axles

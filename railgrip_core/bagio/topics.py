@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from ..model.vehicle_samples import reading_field
+
 # output topic -> (message type, the OutputSample field it carries)
 STATE_TOPICS: dict[str, tuple[str, str]] = {
     "wheel_speed": ("std_msgs/msg/Float64", "wheel_speed"),  # ω [rad/s]
@@ -62,6 +64,13 @@ VEHICLE_STATE_TOPICS: dict[str, tuple[str, str]] = {
 JOINT_STATES_TOPIC = "joint_states"  # one joint `axle_<k>` per wheelset: angle [rad], ω [rad/s], torque [N·m]
 TRACTION_DEMAND_TOPIC = "traction_demand"  # in: the driver's demand per axle [N·m]
 SENSORS_PREFIX = "sensors/"
+# sensor reading (`railgrip_core.model.sensors.Readings`, the VehicleSamples field `measured_<name>`) ->
+# (message type, per axle), in the order a period writes them: a vehicle-level reading on `sensors/<name>`, a
+# per-axle one on `sensors/axle_<k>/<name>` and `sensors/axles/<name>`.  A bag that lacks one reads as the exact value.
+SENSOR_TOPICS: dict[str, tuple[str, bool]] = {
+    "vehicle_speed": (FLOAT64_TYPE, False),  # speed reference reading [m/s]
+    "wheel_speed": (FLOAT64_TYPE, True),  # tooth-wheel reading ω_i [rad/s]
+}
 MEASURED_VEHICLE_SPEED_TOPIC = SENSORS_PREFIX + "vehicle_speed"  # speed reference reading [m/s]
 
 
@@ -102,9 +111,15 @@ def command_topic(k: int, n_axles: int) -> str:
     return axle_topic(COMMAND_TOPIC, k, n_axles)
 
 
+def sensor_topic(name: str, k: int | None, n_axles: int) -> str:
+    """The topic of sensor reading `name` (`SENSOR_TOPICS`) of axle k (None: a vehicle-level reading):
+    `sensors/axle_2/wheel_speed`, `sensors/wheel_speed` when N = 1, `sensors/vehicle_speed`."""
+    return SENSORS_PREFIX + (name if k is None else axle_topic(name, k, n_axles))
+
+
 def measured_wheel_speed_topic(k: int, n_axles: int) -> str:
     """Axle k's tooth-wheel reading [rad/s]: `sensors/axle_<k>/wheel_speed`, `sensors/wheel_speed` when N = 1."""
-    return SENSORS_PREFIX + axle_topic("wheel_speed", k, n_axles)
+    return sensor_topic("wheel_speed", k, n_axles)
 
 
 def joint_names(n_axles: int) -> list[str]:
@@ -119,8 +134,8 @@ def vehicle_outputs(n_axles: int, per_axle: bool = True, arrays: bool = False
     written and published: (topic, message type, the `VehicleSamples` field it carries, axle column k-1, -1 for
     a vehicle-level field, or `ALL_AXLES` for an array of every axle's column).  With `per_axle`, per axle the
     `AXLE_TOPICS`; with `arrays`, then the `AXLE_TOPICS` under `axles/`; then `VEHICLE_STATE_TOPICS` and the
-    speed reference's reading; then per axle the tooth wheel's reading (`per_axle`) and `sensors/axles/
-    wheel_speed` (`arrays`).  The one list the bag writer, the node's publishers, `vehicle_topics` and the
+    vehicle-level `SENSOR_TOPICS` (the speed reference); then per axle the per-axle `SENSOR_TOPICS` (the tooth
+    wheel, `per_axle`) and those under `sensors/axles/` (`arrays`).  The one list the bag writer, the node's publishers, `vehicle_topics` and the
     reader follow."""
     if not (per_axle or arrays):
         raise ValueError("a vehicle period needs `per_axle` or `arrays` outputs (or both), got neither")
@@ -134,12 +149,17 @@ def vehicle_outputs(n_axles: int, per_axle: bool = True, arrays: bool = False
             rows.append((array_topic(name), ARRAY_OF[msgtype], field, ALL_AXLES))
     for name, (msgtype, field) in VEHICLE_STATE_TOPICS.items():
         rows.append((name, msgtype, field, -1))
-    rows.append((MEASURED_VEHICLE_SPEED_TOPIC, FLOAT64_TYPE, "measured_vehicle_speed", -1))
+    axle_sensors = [(name, msgtype) for name, (msgtype, axle) in SENSOR_TOPICS.items() if axle]
+    for name, (msgtype, axle) in SENSOR_TOPICS.items():
+        if not axle:
+            rows.append((sensor_topic(name, None, n_axles), msgtype, reading_field(name), -1))
     if per_axle:
         for k in range(1, n_axles + 1):
-            rows.append((measured_wheel_speed_topic(k, n_axles), FLOAT64_TYPE, "measured_wheel_speed", k - 1))
+            for name, msgtype in axle_sensors:
+                rows.append((sensor_topic(name, k, n_axles), msgtype, reading_field(name), k - 1))
     if arrays:
-        rows.append((MEASURED_WHEEL_SPEEDS_TOPIC, FLOAT64_ARRAY_TYPE, "measured_wheel_speed", ALL_AXLES))
+        for name, msgtype in axle_sensors:
+            rows.append((SENSORS_PREFIX + array_topic(name), ARRAY_OF[msgtype], reading_field(name), ALL_AXLES))
     return tuple(rows)
 
 

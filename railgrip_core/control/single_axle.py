@@ -15,6 +15,7 @@ import numpy as np
 
 from ..model.params import ModelParams
 from ..model.solver import REST, Simulator, State
+from ..model.sensors import exact_readings
 from ..model.vehicle_samples import VehicleSamples
 
 
@@ -60,13 +61,13 @@ class SingleAxlePlant:
             self._last_v, self._last_w = float(s.vehicle_speed[-1]), float(s.wheel_speed[-1])
         col = lambda arr: np.asarray(arr).reshape(-1, 1)  # noqa: E731
         n = len(s)
-        return VehicleSamples(
+        exact = dict(
             time_ns=s.time_ns, vehicle_speed=s.vehicle_speed, vehicle_position=x,
             wheel_speed=col(s.wheel_speed), wheel_angle=col(a), tangential_force=col(s.tangential_force),
             adhesion_force=np.full((n, 1), self.sim.params.adhesion_force), slip_velocity=col(s.slip_velocity),
             slipped=col(s.slipped), applied_torque=col(s.applied_torque),
-            demand=col(d[steps_per_sample - 1::steps_per_sample, 0]),
-            measured_wheel_speed=col(s.wheel_speed).copy(), measured_vehicle_speed=s.vehicle_speed.copy())
+            demand=col(d[steps_per_sample - 1::steps_per_sample, 0]))
+        return VehicleSamples.of(exact_readings(exact), **exact)
 
 
 def _trapezoid_steps(first: float, values: np.ndarray, h: float) -> np.ndarray:

@@ -29,6 +29,7 @@ import numpy as np
 from .contact import contact_law
 from .vehicle import (MIN_LOAD_SHARE, SIMULTANEOUS, Vehicle, VehicleState, VehicleStepResult, load_shares,
                       rest_state)
+from .sensors import exact_readings
 from .vehicle_samples import VehicleSamples
 from .timebase import rate_to_period_ns
 from . import stick_loop  # the layout of the compiled loop's packed arguments (numba itself loads on first use)
@@ -604,11 +605,12 @@ class Plant:
         if not filled:
             out[6] = demands[steps_per_sample - 1::steps_per_sample]
             times[:] = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
-        wheel_speed = out[0]
-        measured_w, measured_v = wheel_speed, out_v
-        if sensors is not None:
-            measured_w, measured_v = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None,
-                                                           times * 1e-9, wheel_speed, out_v)
-            measured_w, measured_v = np.asarray(measured_w, dtype=float), np.asarray(measured_v, dtype=float)
-        return VehicleSamples(times, out_v, out_x, wheel_speed, out[1], out[2], out[3], out[4], slipped, out[5],
-                              out[6], measured_w, measured_v)
+        exact = {"time_ns": times, "vehicle_speed": out_v, "vehicle_position": out_x, "wheel_speed": out[0],
+                 "wheel_angle": out[1], "tangential_force": out[2], "adhesion_force": out[3],
+                 "slip_velocity": out[4], "slipped": slipped, "applied_torque": out[5], "demand": out[6]}
+        if sensors is None:
+            readings = exact_readings(exact)
+        else:
+            readings = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None, times * 1e-9,
+                                             **exact)
+        return VehicleSamples.of(readings, **exact)

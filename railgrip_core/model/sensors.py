@@ -43,7 +43,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -258,6 +259,25 @@ class SpeedReference:
         return v * (1.0 + self.spec.bias + self.spec.speed_noise * xi)
 
 
+class Readings(NamedTuple):
+    """What the sensors read in one block, one entry per sensor by name (`_asdict()` is the mapping).
+
+    A reading named X measures the exact output X of the same shape, and is that output itself where no sensor
+    model applies (`exact_readings`).  Each entry is the `VehicleSamples` field `measured_<X>`, and its topic
+    is `railgrip_core.bagio.topics.SENSOR_TOPICS[X]`: a new sensor is a field here, its model in
+    `Sensors.measure_block`, and that one topic row.
+    """
+
+    wheel_speed: np.ndarray  #: (n, N) tooth wheel by edge timing [rad/s]
+    vehicle_speed: np.ndarray  #: (n,) speed reference [m/s]
+
+
+def exact_readings(exact: Mapping[str, np.ndarray]) -> Readings:
+    """The readings without any sensor model: each a copy of the exact output of its name (`exact`: output
+    name -> array at the sample times, as `VehicleSamples` names them)."""
+    return Readings(*(np.array(exact[name], dtype=float, copy=True) for name in Readings._fields))
+
+
 class Sensors:
     """All measured signals of an N-axle vehicle: one tooth wheel per axle and the speed reference."""
 
@@ -277,12 +297,13 @@ class Sensors:
         self.reference.reset()
 
     def measure_block(self, step_t: np.ndarray, step_angle: np.ndarray, sample_t: np.ndarray,
-                      wheel_speed: np.ndarray, vehicle_speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(measured wheel speed (n, N) [rad/s], measured vehicle speed (n,) [m/s]) of one block.
+                      wheel_speed: np.ndarray, vehicle_speed: np.ndarray, **exact: np.ndarray) -> Readings:
+        """The `Readings` of one block: (measured wheel speed (n, N) [rad/s], measured vehicle speed (n,) [m/s]).
 
         step_angle is (n_steps, N) [rad] at step_t (n_steps,) [s]; wheel_speed (n, N) [rad/s] and
         vehicle_speed (n,) [m/s] are the exact values at sample_t, returned as they are where no sensor
-        model applies.
+        model applies; `exact` holds the plant's other exact outputs at sample_t by name (`VehicleSamples`
+        fields), for a sensor of another quantity.
         """
         kernel = compiled_block() if self.wheels and self.wheels[0].use_compiled else None
         if kernel is not None:  # the checks of ToothWheel.measure_block once for all wheels
@@ -302,4 +323,4 @@ class Sensors:
                                      for k, w in enumerate(self.wheels)])
         else:
             wheel = np.array(wheel_speed, dtype=float, copy=True)
-        return wheel, self.reference.measure(vehicle_speed)
+        return Readings(wheel, self.reference.measure(vehicle_speed))

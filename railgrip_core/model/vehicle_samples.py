@@ -3,16 +3,33 @@
 The contract between the vehicle simulation (`railgrip_core.model.plant`), the bag layout (`railgrip_core.bagio.recording`),
 the node and the toolkit.  Per-axle arrays have shape (n_samples, n_axles), axle index 0 is the leading axle
 (topic prefix `axle_1/`).  Every value is taken at the end of its publish period, like `solver.Samples`.
+
+The exact outputs are the fields written below; after them come the sensors' readings, one field
+`measured_<name>` per entry of `sensors.Readings`, in its order (`measured` gives them as that one mapping by
+name).  An output a plant may not compute has a default, `OPTIONAL`: NaN where a plant leaves it out.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .sensors import Readings
 
-@dataclass(frozen=True)
+#: the fields with one value per period (shape (n,)); every other field is (n, N), one column per axle.  A
+#: reading has the shape of the exact output of its name.
+VEHICLE_FIELDS = frozenset(("time_ns", "vehicle_speed", "vehicle_position"))
+
+#: the default of an output a plant may leave out (it reads NaN there)
+OPTIONAL = field(default=None, kw_only=True)
+
+
+def reading_field(name: str) -> str:
+    """The `VehicleSamples` field of sensor reading `name`: `measured_wheel_speed`."""
+    return "measured_" + name
+
+
 class VehicleSamples:
     time_ns: np.ndarray  #: (n,) int64 sim time at the end of each period [ns]
     vehicle_speed: np.ndarray  #: (n,) true vehicle speed v [m/s]
@@ -25,8 +42,28 @@ class VehicleSamples:
     slipped: np.ndarray  #: (n, N) uint8: 1 if axle i slipped at any physics step of the period
     applied_torque: np.ndarray  #: (n, N) axle torque the drive applied in the period's last step [N·m]
     demand: np.ndarray  #: (n, N) torque demand (command) of the period's last step [N·m]
-    measured_wheel_speed: np.ndarray  #: (n, N) tooth-wheel sensor reading [rad/s] (exact when sensors are off)
-    measured_vehicle_speed: np.ndarray  #: (n,) speed reference reading [m/s] (exact when sensors are off)
+    # then, added below: measured_wheel_speed (n, N) tooth-wheel reading [rad/s], measured_vehicle_speed (n,)
+    # speed reference reading [m/s], ... (`sensors.Readings`; the exact values when sensors are off)
+
+    def __post_init__(self) -> None:
+        for name in _OPTIONAL:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(self.shape_of(name), np.nan))
+
+    @classmethod
+    def of(cls, readings: Readings, **exact: np.ndarray) -> "VehicleSamples":
+        """The samples of the exact outputs `exact` (by field name) and the sensors' `readings`."""
+        return cls(**exact, **{reading_field(name): value for name, value in zip(Readings._fields, readings)})
+
+    @property
+    def measured(self) -> Readings:
+        """The sensors' readings, one entry per sensor by name (`Readings`)."""
+        return Readings(*(getattr(self, reading_field(name)) for name in Readings._fields))
+
+    def shape_of(self, name: str) -> tuple[int, ...]:
+        """The shape field `name` has: (n,) for `VEHICLE_FIELDS` and their readings, else (n, N)."""
+        output = _READING_FIELDS.get(name, name)
+        return (len(self.time_ns),) if output in VEHICLE_FIELDS else (len(self.time_ns), self.n_axles)
 
     @property
     def t(self) -> np.ndarray:
@@ -42,4 +79,10 @@ class VehicleSamples:
 
     @classmethod
     def concat(cls, parts: list["VehicleSamples"]) -> "VehicleSamples":
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
+        return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__})
+
+
+_READING_FIELDS = {reading_field(name): name for name in Readings._fields}  # field -> the output it measures
+VehicleSamples.__annotations__.update({f: "np.ndarray" for f in _READING_FIELDS})
+VehicleSamples = dataclass(frozen=True)(VehicleSamples)
+_OPTIONAL = tuple(f.name for f in fields(VehicleSamples) if f.kw_only)

@@ -11,7 +11,7 @@ arrays (`axles/...`, `sensors/axles/wheel_speed`; `vehicles_of` finds its N from
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
@@ -20,9 +20,10 @@ from ..bagio.bag import BagRun, JointStates, TopicSeries
 from ..model.command_rule import array_refusal
 from ..errors import BagError
 from ..bagio.topics import (ARRAY_OF, AXLE_TOPICS, COMMAND_TYPE, COMMANDS_TOPIC, COMMANDS_TYPE, FLOAT64_TYPE,
-                            JOINT_STATE_TYPE, JOINT_STATES_TOPIC, MEASURED_VEHICLE_SPEED_TOPIC,
-                            MEASURED_WHEEL_SPEEDS_TOPIC, array_topic, axle_topic, command_topic, find_vehicles,
-                            joint_names, measured_wheel_speed_topic)
+                            JOINT_STATE_TYPE, JOINT_STATES_TOPIC, SENSOR_TOPICS, SENSORS_PREFIX, STATE_TOPICS,
+                            UINT8_TYPE, array_topic, axle_topic, command_topic, find_vehicles, joint_names,
+                            sensor_topic)
+from ..model.vehicle_samples import reading_field
 
 
 class RunWarning(UserWarning):
@@ -82,6 +83,11 @@ class Axle:
     from the recorded parameters and their changes; None where unknown.  `measured_wheel_speed` is the
     tooth-wheel reading [rad/s] (the exact ω where the run has no sensor topics).  `wheel_angle` [rad] comes
     from `joint_states` (None without it).  `torque_cmd` holds the commands at their arrival sim time.
+
+    Every per-axle output of `topics.AXLE_TOPICS` is an attribute by its topic name, and every per-axle sensor
+    reading of `topics.SENSOR_TOPICS` one named `measured_<name>`; those without a field below are in `more`
+    (read as attributes too).  An output the single-axle layout lacks is optional (None where a bag lacks it);
+    a reading a bag lacks is the exact output of its name.
     """
 
     k: int
@@ -95,6 +101,21 @@ class Axle:
     measured_wheel_speed: np.ndarray  #: [rad/s]
     wheel_angle: np.ndarray | None  #: [rad]
     torque_cmd: Series
+    more: Mapping[str, np.ndarray | None] = field(default_factory=dict, repr=False)  #: outputs without a field
+
+    def __getattr__(self, name: str):
+        more = self.__dict__.get("more", {})
+        if name in more:
+            return more[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @classmethod
+    def of(cls, k: int, time_ns: np.ndarray, columns: Mapping[str, np.ndarray | None], wheel_angle, torque_cmd
+           ) -> "Axle":
+        """Axle k from its columns by attribute name (outputs by topic name, readings as `measured_<name>`)."""
+        own = {name: value for name, value in columns.items() if name in _AXLE_FIELDS}
+        return cls(k=k, time_ns=time_ns, wheel_angle=wheel_angle, torque_cmd=torque_cmd, **own,
+                   more={name: value for name, value in columns.items() if name not in _AXLE_FIELDS})
 
     @property
     def t(self) -> np.ndarray:
@@ -108,6 +129,9 @@ class Axle:
 
     def __len__(self) -> int:
         return len(self.time_ns)
+
+
+_AXLE_FIELDS = frozenset(Axle.__dataclass_fields__) - {"k", "time_ns", "wheel_angle", "torque_cmd", "more"}
 
 
 def aligned_periods(path: str, series: Mapping[str, TopicSeries], recovered: bool, what: str
@@ -159,9 +183,14 @@ class VehicleColumns:
     time_ns: np.ndarray
     vehicle_speed: np.ndarray  #: [m/s]
     vehicle_position: np.ndarray | None  #: [m]; None for the single-axle layout, which does not record it
-    measured_vehicle_speed: np.ndarray  #: [m/s] (the exact v without a sensors topic)
+    measured: Mapping[str, np.ndarray]  #: vehicle-level `SENSOR_TOPICS` reading -> values (the exact ones if absent)
     axles: tuple[Axle, ...]
     dropped: tuple[str, ...]  #: `RunWarning` texts from `aligned_periods`, for the caller to issue
+
+    @property
+    def measured_vehicle_speed(self) -> np.ndarray:
+        """The speed reference's reading [m/s] (the exact v without a sensors topic)."""
+        return self.measured["vehicle_speed"]
 
 
 def vehicle_columns(bag: BagRun, path: str, namespace: str, n_axles: int) -> VehicleColumns:
@@ -173,12 +202,12 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
     """Read the run under `namespace` ("" or e.g. "train1") with `n_axles` axles out of a bag, one reader for
     both layouts (`railgrip_core.bagio.recording`).
 
-    `layout` "vehicle": required per axle wheel_speed, tangential_force, slip_velocity, slip_state,
-    applied_torque (each from its own topic, else from its column of the all-axle array `axles/<name>`); at the
-    top vehicle_speed, vehicle_position.  adhesion_force, the sensors and joint_states are used when present (and
-    then must hold the same periods).  `layout` "legacy" (the single-axle layout,
-    N = 1): the six `STATE_TOPICS` alone; `vehicle_position` is then None.  Errors name the file and the
-    missing topics."""
+    `layout` "vehicle": required per axle the `AXLE_TOPICS` the single-axle layout has too (wheel_speed,
+    tangential_force, slip_velocity, slip_state, applied_torque; each from its own topic, else from its column
+    of the all-axle array `axles/<name>`); at the top vehicle_speed, vehicle_position.  The other `AXLE_TOPICS`
+    (adhesion_force), the `SENSOR_TOPICS` and joint_states are used when present (and then must hold the same
+    periods).  `layout` "legacy" (the single-axle layout, N = 1): the six `STATE_TOPICS` alone;
+    `vehicle_position` is then None.  Errors name the file and the missing topics."""
     if layout not in ("vehicle", "legacy"):
         raise ValueError(f"`layout` must be 'vehicle' or 'legacy', got {layout!r}")
     single = layout == "legacy"
@@ -192,20 +221,14 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
                 return name
         return None
 
-    def type_of(rel: str) -> str:
-        return AXLE_TOPICS.get(rel.rsplit("/", 1)[-1], (FLOAT64_TYPE,))[0]
-
-    def source(rel: str) -> tuple[str, int | None] | None:
-        """Where the values of `rel` are: (bag topic, None) for its own topic, (bag topic, k-1) for column
-        k-1 of the all-axle array that carries it (a bag recorded without the per-axle topics); None: absent."""
-        own = full(rel, type_of(rel))
-        if own is not None or single:
+    def source(rel: str, msgtype: str, k: int | None, array: str) -> tuple[str, int | None] | None:
+        """Where the values of `rel` (of axle k, None: vehicle-level) are: (bag topic, None) for its own topic,
+        (bag topic, k-1) for column k-1 of the all-axle array `array` that carries it (a bag recorded without
+        the per-axle topics); None: absent."""
+        own = full(rel, msgtype)
+        if own is not None or single or k is None:
             return None if own is None else (own, None)
-        k, base = _axle_of(rel, n_axles)
-        if k is None:
-            return None
-        array = MEASURED_WHEEL_SPEEDS_TOPIC if rel.startswith("sensors/") else array_topic(base)
-        name = full(array, ARRAY_OF[type_of(rel)])
+        name = full(array, ARRAY_OF[msgtype])
         if name is None:
             return None
         width = _width(bag.topics[name])
@@ -213,12 +236,18 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
             raise BagError(path, f"topic {name!r} holds {width} values per message, the vehicle has {n_axles} axles")
         return name, k - 1
 
-    required = [axle_topic(name, k, n_axles) for k in range(1, n_axles + 1) for name in AXLE_TOPICS
-                if name != "adhesion_force"] + ["vehicle_speed"] + ([] if single else ["vehicle_position"])
-    optional = [] if single else \
-        [axle_topic("adhesion_force", k, n_axles) for k in range(1, n_axles + 1)] + \
-        [MEASURED_VEHICLE_SPEED_TOPIC] + [measured_wheel_speed_topic(k, n_axles) for k in range(1, n_axles + 1)]
-    sources = {rel: source(rel) for rel in required + optional}
+    axle_range = range(1, n_axles + 1)
+    # topic -> (message type, axle k or None, the all-axle array that also carries it)
+    wanted = {axle_topic(name, k, n_axles): (msgtype, k, array_topic(name))
+              for k in axle_range for name, (msgtype, _) in AXLE_TOPICS.items()}
+    wanted.update({"vehicle_speed": (FLOAT64_TYPE, None, ""), "vehicle_position": (FLOAT64_TYPE, None, "")})
+    for name, (msgtype, per_axle) in SENSOR_TOPICS.items():
+        for k in axle_range if per_axle else (None,):
+            wanted[sensor_topic(name, k, n_axles)] = (msgtype, k, SENSORS_PREFIX + array_topic(name))
+    required = [axle_topic(name, k, n_axles) for k in axle_range for name in AXLE_TOPICS if name in STATE_TOPICS] \
+        + ["vehicle_speed"] + ([] if single else ["vehicle_position"])
+    optional = [] if single else [rel for rel in wanted if rel not in required]
+    sources = {rel: source(rel, *wanted[rel]) for rel in required + optional}
     missing = [rel for rel in required if sources[rel] is None]
     if missing and single:
         raise BagError(path, f"state topics {sorted(missing)} are missing (namespace {'/' + namespace!r}); "
@@ -245,37 +274,50 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
 
     angles = _wheel_angles(joints, common, n_axles) if joints is not None else None
     commands = None if single else bag.topics.get(full(COMMANDS_TOPIC, COMMANDS_TYPE) or "")
+    def reading(name: str, k: int | None, exact: Mapping[str, np.ndarray | None]) -> np.ndarray | None:
+        """Sensor reading `name` of axle k (None: vehicle-level); the exact output of its name if absent."""
+        values = get(sensor_topic(name, k, n_axles))
+        return exact[name] if values is None else values
+
     axles = []
-    for k in range(1, n_axles + 1):
-        omega = get(axle_topic("wheel_speed", k, n_axles))
-        measured = get(measured_wheel_speed_topic(k, n_axles))
-        axles.append(Axle(
-            k=k, time_ns=common, wheel_speed=omega,
-            tangential_force=get(axle_topic("tangential_force", k, n_axles)),
-            slip_velocity=get(axle_topic("slip_velocity", k, n_axles)),
-            slip_state=get(axle_topic("slip_state", k, n_axles)).astype(np.uint8),
-            applied_torque=get(axle_topic("applied_torque", k, n_axles)),
-            adhesion_force=get(axle_topic("adhesion_force", k, n_axles)),
-            measured_wheel_speed=omega if measured is None else measured,
-            wheel_angle=None if angles is None else angles[:, k - 1],
-            torque_cmd=Series.of_axle(bag.topics.get(full(command_topic(k, n_axles), COMMAND_TYPE) or ""),
-                                      commands, k - 1, n_axles)))
-    speed = get("vehicle_speed")
-    measured_speed = get(MEASURED_VEHICLE_SPEED_TOPIC)
-    return VehicleColumns(common, speed, None if single else get("vehicle_position"),
-                          speed if measured_speed is None else measured_speed, tuple(axles), tuple(dropped))
+    for k in axle_range:
+        columns = {}
+        for name, (msgtype, _) in AXLE_TOPICS.items():
+            values = get(axle_topic(name, k, n_axles))
+            columns[name] = values.astype(np.uint8) if values is not None and msgtype == UINT8_TYPE else values
+        for name, (_, per_axle) in SENSOR_TOPICS.items():
+            if per_axle:
+                columns[reading_field(name)] = reading(name, k, columns)
+        axles.append(Axle.of(k, common, columns, None if angles is None else angles[:, k - 1],
+                             Series.of_axle(bag.topics.get(full(command_topic(k, n_axles), COMMAND_TYPE) or ""),
+                                            commands, k - 1, n_axles)))
+    vehicle = {"vehicle_speed": get("vehicle_speed"), "vehicle_position": None if single else get("vehicle_position")}
+    measured = {name: reading(name, None, vehicle) for name, (_, per_axle) in SENSOR_TOPICS.items() if not per_axle}
+    return VehicleColumns(common, vehicle["vehicle_speed"], vehicle["vehicle_position"], measured, tuple(axles),
+                          tuple(dropped))
 
 
-def _axle_of(rel: str, n_axles: int) -> tuple[int | None, str]:
-    """(k, the output's name) of a per-axle topic (`axle_2/wheel_speed`, `sensors/axle_2/wheel_speed`;
-    unprefixed for N = 1); (None, rel) for a vehicle-level one."""
-    body = rel.removeprefix("sensors/")
-    if n_axles == 1:
-        return (1, body) if body in AXLE_TOPICS and (body == rel or body == "wheel_speed") else (None, rel)
-    head, _, base = body.partition("/")
-    if head.startswith("axle_") and head[5:].isdigit():
-        return int(head[5:]), base
-    return None, rel
+    def reading(name: str, k: int | None, exact: Mapping[str, np.ndarray | None]) -> np.ndarray | None:
+        """Sensor reading `name` of axle k (None: vehicle-level); the exact output of its name if absent."""
+        values = get(sensor_topic(name, k, n_axles))
+        return exact[name] if values is None else values
+
+    axles = []
+    for k in axle_range:
+        columns = {}
+        for name, (msgtype, _) in AXLE_TOPICS.items():
+            values = get(axle_topic(name, k, n_axles))
+            columns[name] = values.astype(np.uint8) if values is not None and msgtype == UINT8_TYPE else values
+        for name, (_, per_axle) in SENSOR_TOPICS.items():
+            if per_axle:
+                columns[reading_field(name)] = reading(name, k, columns)
+        axles.append(Axle.of(k, common, columns, None if angles is None else angles[:, k - 1],
+                             Series.of_axle(bag.topics.get(full(command_topic(k, n_axles), COMMAND_TYPE) or ""),
+                                            commands, k - 1, n_axles)))
+    vehicle = {"vehicle_speed": get("vehicle_speed"), "vehicle_position": None if single else get("vehicle_position")}
+    measured = {name: reading(name, None, vehicle) for name, (_, per_axle) in SENSOR_TOPICS.items() if not per_axle}
+    return VehicleColumns(common, vehicle["vehicle_speed"], vehicle["vehicle_position"], measured, tuple(axles),
+                          tuple(dropped))
 
 
 def _width(series: TopicSeries) -> int | None:

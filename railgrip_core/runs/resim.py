@@ -121,13 +121,13 @@ def _advance_with_changes(stepper, inputs: np.ndarray, per: int, changes, path: 
 def _concat(parts):
     """One samples block (`Samples` or `VehicleSamples`: dataclasses of per-period arrays) from its parts."""
     kind = type(parts[0])
-    return kind(*(np.concatenate([getattr(p, f) for p in parts]) for f in kind.__dataclass_fields__))
+    return kind(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in kind.__dataclass_fields__})
 
 
 def _at_recorded_periods(full, run: Run, period_ns: int):
     """The rows of a samples block from t = 0 that the run recorded (a bag may lack some periods)."""
     k = run.time_ns // period_ns - 1  # recorded period k ends at (k+1)*period
-    return type(full)(*(getattr(full, f)[k] for f in type(full).__dataclass_fields__))
+    return type(full)(**{f: getattr(full, f)[k] for f in type(full).__dataclass_fields__})
 
 
 def _node_settings(run: Run) -> dict[str, float]:
