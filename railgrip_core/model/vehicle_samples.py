@@ -6,12 +6,13 @@ the node and the toolkit.  Per-axle arrays have shape (n_samples, n_axles), axle
 
 The exact outputs are the fields written below; after them come the sensors' readings, one field
 `measured_<name>` per entry of `sensors.Readings`, in its order (`measured` gives them as that one mapping by
-name).  An output a plant may not compute has a default, `OPTIONAL`: NaN where a plant leaves it out.
+name).  An output a plant may not compute has the default `optional()`: NaN where a plant leaves it out.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from functools import cache
 
 import numpy as np
 
@@ -21,8 +22,9 @@ from .sensors import Readings
 #: reading has the shape of the exact output of its name.
 VEHICLE_FIELDS = frozenset(("time_ns", "vehicle_speed", "vehicle_position"))
 
-#: the default of an output a plant may leave out (it reads NaN there)
-OPTIONAL = field(default=None, kw_only=True)
+def optional():
+    """The default of an output a plant may leave out (`name: np.ndarray = optional()`): it reads NaN there."""
+    return field(default=None, kw_only=True)
 
 
 def reading_field(name: str) -> str:
@@ -46,7 +48,7 @@ class VehicleSamples:
     # speed reference reading [m/s], ... (`sensors.Readings`; the exact values when sensors are off)
 
     def __post_init__(self) -> None:
-        for name in _OPTIONAL:
+        for name in _optional_fields(type(self)):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(self.shape_of(name), np.nan))
 
@@ -85,4 +87,8 @@ class VehicleSamples:
 _READING_FIELDS = {reading_field(name): name for name in Readings._fields}  # field -> the output it measures
 VehicleSamples.__annotations__.update({f: "np.ndarray" for f in _READING_FIELDS})
 VehicleSamples = dataclass(frozen=True)(VehicleSamples)
-_OPTIONAL = tuple(f.name for f in fields(VehicleSamples) if f.kw_only)
+
+
+@cache
+def _optional_fields(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls) if f.kw_only)
