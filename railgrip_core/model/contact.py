@@ -7,7 +7,7 @@ sensors, topics) does not know which law runs.
 
 A law is a subclass of `ContactLaw` registered by name (`register`), chosen by name (`contact_law("lewandowski")`,
 the default) the way pvlib chooses a temperature or IAM model.  Writing one (the numbered rules of `ContactLaw`)
-is one new module plus one `register(...)` line in `_builtin` below.
+is one new module plus one `register(...)` line at the end of this module.
 
 References: Lewandowski et al. 2022 (the first law, `lewandowski.py`); Polach, Wear 258 (2005) 992-1000 (the
 creep-force law the seam is shaped for: algebraic F(s, w), no force state, no stick/slip inclusion).
@@ -15,6 +15,7 @@ creep-force law the seam is shaped for: algebraic F(s, w), no force state, no st
 
 from __future__ import annotations
 
+import importlib
 from typing import Any, Callable, Mapping, Sequence
 
 from ..errors import ParameterError
@@ -127,16 +128,27 @@ class ContactLaw:
         return None
 
 
-_LAWS: dict[str, Callable[[], ContactLaw]] = {}
+_LAWS: dict[str, "Callable[[], ContactLaw] | str"] = {}
 _INSTANCES: dict[str, ContactLaw] = {}
 
 
-def register(name: str, factory: Callable[[], ContactLaw]) -> None:
-    """Make a law available by name; `factory()` builds it (once, on first use)."""
+def register(name: str, factory: "Callable[[], ContactLaw] | str") -> None:
+    """Make a law available by name; `factory()` builds it (once, on first use).  `factory` may be the import
+    path of the law's class, `module:Class` (`.polach:Polach`: relative to this package), imported on first use:
+    so this module, the contract every law imports, imports no law."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"a contact law's name must be a non-empty string, got {name!r}")
+    if isinstance(factory, str) and factory.count(":") != 1:
+        raise ValueError(f"a contact law's import path must be `module:Class`, got {factory!r}")
     _LAWS[name] = factory
     _INSTANCES.pop(name, None)
+
+
+def _build(factory: "Callable[[], ContactLaw] | str") -> ContactLaw:
+    if isinstance(factory, str):
+        module, _, cls = factory.partition(":")
+        factory = getattr(importlib.import_module(module, __package__), cls)
+    return factory()
 
 
 def contact_law(law: "str | ContactLaw | None" = None) -> ContactLaw:
@@ -147,7 +159,7 @@ def contact_law(law: "str | ContactLaw | None" = None) -> ContactLaw:
     if name not in _LAWS:
         raise ParameterError("contact.model", name, f"is not a contact law (known: {', '.join(sorted(_LAWS))})")
     if name not in _INSTANCES:
-        _INSTANCES[name] = _LAWS[name]()
+        _INSTANCES[name] = _build(_LAWS[name])
     return _INSTANCES[name]
 
 
@@ -214,18 +226,5 @@ def contact_for_vehicle(block: Any, axle_blocks: Sequence[Any], source: str) -> 
     return contact_law(names[0]).configure_axles(vehicle or {"model": names[0]}, axle_blocks, source)
 
 
-def _builtin() -> None:
-    def lewandowski() -> ContactLaw:
-        from .lewandowski import Lewandowski
-        return Lewandowski()
-
-    register("lewandowski", lewandowski)
-
-    def polach() -> ContactLaw:  # by name alone it has no constants: `configure` builds the law from a block
-        from .polach import Polach
-        return Polach()
-
-    register("polach", polach)
-
-
-_builtin()
+register("lewandowski", ".lewandowski:Lewandowski")
+register("polach", ".polach:Polach")  # by name alone it has no constants: `configure` builds the law from a block

@@ -23,19 +23,18 @@ References: Lewandowski et al. 2022, eqs. (5a), (5b), (7c), (8), (9).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from .contact import ContactLaw
+from .params import GRIP_FIELDS, MUTABLE_FIELDS, ModelParams
+from .solver import release  # noqa: F401  (the law's impulsive slip, kept here by name too)
 
-if TYPE_CHECKING:
-    from .params import ModelParams
-
-#: the grip constants of the law (ModelParams fields), and those a run may change while it goes (a wet patch)
-PARAMETERS: tuple[str, ...] = ("adhesion_force", "sliding_force", "friction_decay_velocity", "creep_alpha",
-                               "creep_beta")
-MUTABLE: frozenset[str] = frozenset({"adhesion_force", "sliding_force", "friction_decay_velocity"})
+#: the grip constants of the law (ModelParams fields: the paper's), and those a run may change while it goes
+#: (a wet patch)
+PARAMETERS: tuple[str, ...] = GRIP_FIELDS
+MUTABLE: frozenset[str] = MUTABLE_FIELDS
 
 
 def phi(v_ss, adhesion_force: float, sliding_force: float, decay_velocity: float):
@@ -103,12 +102,6 @@ def quasi_static_force(slip_velocity, rolling_speed: float, p: "ModelParams"):
                 lo = mid
         out[i] = sign * phi_scalar(0.5 * (lo + hi), t0, t01, v0s)
     return float(out[0]) if np.ndim(slip_velocity) == 0 else out
-
-
-def release(sign: float, magnitude: float, sliding_force: float, beta: float) -> tuple[float, float]:
-    """The impulsive slip of falling friction from |T| = `magnitude` [N] in direction `sign`: the end force
-    sign*T01 [N] and the slip beta (|T| - T01) [m] that (7c) integrated across the instant gives."""
-    return sign * sliding_force, sign * beta * (magnitude - sliding_force)
 
 
 class Lewandowski(ContactLaw):

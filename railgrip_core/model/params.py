@@ -18,7 +18,6 @@ from typing import Any, Mapping
 import yaml
 
 from ..errors import ParameterError
-from .lewandowski import MUTABLE as LEWANDOWSKI_MUTABLE
 from .parsing import as_float, checked_mapping  # noqa: F401  (checked_mapping: the old import path)
 
 NODE_NAME = "railgrip_sim"
@@ -90,8 +89,8 @@ UNITS: dict[str, tuple[str, str]] = {
 }
 
 # The adhesion condition can change while a run goes on (a wet patch); the rest describes the vehicle.  The
-# contact law declares which of its constants those are.
-MUTABLE_FIELDS: frozenset[str] = LEWANDOWSKI_MUTABLE
+# contact law declares which of its constants those are: these are the paper's (`lewandowski.MUTABLE`).
+MUTABLE_FIELDS: frozenset[str] = frozenset({"adhesion_force", "sliding_force", "friction_decay_velocity"})
 
 _POSITIVE = ("mass", "inertia", "wheel_radius", "gear_ratio", "wheel_load", "adhesion_force",
              "friction_decay_velocity", "creep_beta")

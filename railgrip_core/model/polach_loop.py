@@ -8,7 +8,7 @@ every step but one that may reach a track edge (`Plant._track_step` splits that 
 leaves the loop only near an edge.
 
 Compiled twin of `polach_step.polach_vehicle_step` (same IEEE operations in the same order, numba without
-fast-math; the law's scalar function `polach.creep_force_rates`, `solver._coulomb` and the drive and sampling
+fast-math; the law's scalar function `polach_rates.creep_force_rates`, `solver._coulomb` and the drive and sampling
 of `loop_parts` are compiled as they are, not copied); tests/test_polach_loop.py holds the twin to the reference bit for bit over whole runs.
 numba stays optional: without it (or with RAILGRIP_NUMBA=0) `compiled()` returns None and `Plant` runs the
 pure-Python step.  The compiled code is cached next to this file (numba's cache=True).
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .loop_parts import book_step, compile_in, drive_step, end_step
-from .polach import creep_force_rates, falling
+from .polach_rates import creep_force_rates, falling
 from .polach_step import BISECTIONS, D, FORCE_BOUND, GAMMA, MAX_LOAD_PASSES, MAX_NEWTON, NEWTON_TOLERANCE, W
 from .solver import _coulomb
 

@@ -4,7 +4,7 @@ The model (docs/contact_models.md, "The step under Polach"):
 
     M_v v'   = sum_i 2 F_i - R(v)                 body; R = A + B|v| + C v^2, a Coulomb element of that magnitude
     J_i w_i' = M_i - 2 r_i F_i - M_opr,i           axle i; brake (M_i < 0) and M_opr a Coulomb element
-    F_i      = F(r_i w_i - v, v; Q_i)              Polach's law (algebraic, `polach.creep_force_rates`)
+    F_i      = F(r_i w_i - v, v; Q_i)              Polach's law (algebraic, `polach_rates.creep_force_rates`)
 
 F is algebraic in the creep s = w / v and dF/domega ~ r kalker_slope / v is stiff at low speed, so the method is
 implicit and L-stable: TR-BDF2 as the ESDIRK tableau (gamma = 2 - sqrt 2, d = gamma/2, w = sqrt(2)/4)
@@ -36,9 +36,9 @@ References: Bank et al. 1985 and Hosea & Shampine 1996 (TR-BDF2 as an L-stable E
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
-from .polach import PolachConstants, creep_force_rates, falling
+from .polach_rates import creep_force_rates, falling
 from .solver import _coulomb
 from .vehicle import Vehicle, VehicleState, VehicleStepResult, load_shares
 
@@ -56,7 +56,7 @@ class _Axles:
 
     __slots__ = ("n", "r", "J", "m_opr", "law", "vmin")
 
-    def __init__(self, vehicle: Vehicle, constants: Sequence[PolachConstants], min_speed: float):
+    def __init__(self, vehicle: Vehicle, constants: Sequence[Any], min_speed: float):
         ps = [a.params for a in vehicle.axles]
         self.n = len(ps)
         self.r = [p.wheel_radius for p in ps]
@@ -210,11 +210,11 @@ def _resistance(vehicle: Vehicle, speed: float) -> float:
 
 
 def polach_vehicle_step(vehicle: Vehicle, state: VehicleState, torques: Sequence[float], grips, dt: float,
-                        load_transfer, constants: Sequence[PolachConstants], min_speed: float):
+                        load_transfer, constants: Sequence[Any], min_speed: float):
     """Advance the whole vehicle by dt [s] under Polach's law; the contract of `contact.ContactLaw.vehicle_step`.
 
     grips (mu0 Q_i, A mu0 Q_i) [N] at static load per axle, `load_transfer` c_i / Q [1/N] or None, `constants`
-    one PolachConstants per axle (their mu0, A are in the grips).  A pure
+    one `polach.PolachConstants` per axle (their mu0, A are in the grips).  A pure
     function: the same arguments give the same bits."""
     ax = _Axles(vehicle, constants, min_speed)
     n = ax.n

@@ -24,7 +24,6 @@ import numpy as np
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from .lewandowski import release
 from .params import ModelParams
 from .rootfind import illinois
 from .timebase import rate_to_period_ns, steps_per_sample  # noqa: F401  (re-exported: the old import path)
@@ -62,6 +61,12 @@ def rolling_acceleration(p: ModelParams, drive: float, wheel_resist: float, forc
     """d(r*omega + v)/dt [m/s^2] from (7a), (7b) for a wheel and vehicle moving forward."""
     r, J, m = p.wheel_radius, p.inertia, p.mass
     return r / J * (drive - wheel_resist - 2.0 * r * force) + (2.0 * force - force_resist) / m
+
+
+def release(sign: float, magnitude: float, sliding_force: float, beta: float) -> tuple[float, float]:
+    """The impulsive slip of falling friction (the paper's law, `lewandowski`; shared with the vehicle's step) from |T| = `magnitude` [N] in direction `sign`: the end force
+    sign*T01 [N] and the slip beta (|T| - T01) [m] that (7c) integrated across the instant gives."""
+    return sign * sliding_force, sign * beta * (magnitude - sliding_force)
 
 
 def _coulomb(free: float, bound: float) -> float:

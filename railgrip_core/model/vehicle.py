@@ -37,8 +37,7 @@ from typing import NamedTuple, Sequence
 
 from .params import ModelParams
 from .rootfind import illinois
-from .lewandowski import release  # the law's impulsive slip, shared with the single axle
-from .solver import _coulomb  # the implicit Coulomb element, shared with the single axle
+from .solver import _coulomb, release  # the implicit Coulomb element and the law's impulsive slip, shared with the single axle
 
 
 @dataclass(frozen=True)
