@@ -274,28 +274,6 @@ def run_columns(bag: BagRun, path: str, namespace: str, n_axles: int, layout: st
 
     angles = _wheel_angles(joints, common, n_axles) if joints is not None else None
     commands = None if single else bag.topics.get(full(COMMANDS_TOPIC, COMMANDS_TYPE) or "")
-    def reading(name: str, k: int | None, exact: Mapping[str, np.ndarray | None]) -> np.ndarray | None:
-        """Sensor reading `name` of axle k (None: vehicle-level); the exact output of its name if absent."""
-        values = get(sensor_topic(name, k, n_axles))
-        return exact[name] if values is None else values
-
-    axles = []
-    for k in axle_range:
-        columns = {}
-        for name, (msgtype, _) in AXLE_TOPICS.items():
-            values = get(axle_topic(name, k, n_axles))
-            columns[name] = values.astype(np.uint8) if values is not None and msgtype == UINT8_TYPE else values
-        for name, (_, per_axle) in SENSOR_TOPICS.items():
-            if per_axle:
-                columns[reading_field(name)] = reading(name, k, columns)
-        axles.append(Axle.of(k, common, columns, None if angles is None else angles[:, k - 1],
-                             Series.of_axle(bag.topics.get(full(command_topic(k, n_axles), COMMAND_TYPE) or ""),
-                                            commands, k - 1, n_axles)))
-    vehicle = {"vehicle_speed": get("vehicle_speed"), "vehicle_position": None if single else get("vehicle_position")}
-    measured = {name: reading(name, None, vehicle) for name, (_, per_axle) in SENSOR_TOPICS.items() if not per_axle}
-    return VehicleColumns(common, vehicle["vehicle_speed"], vehicle["vehicle_position"], measured, tuple(axles),
-                          tuple(dropped))
-
 
     def reading(name: str, k: int | None, exact: Mapping[str, np.ndarray | None]) -> np.ndarray | None:
         """Sensor reading `name` of axle k (None: vehicle-level); the exact output of its name if absent."""
