@@ -20,7 +20,7 @@ from railgrip_core.bagio.recording import open_vehicle_topics, write_vehicle_sam
 from railgrip_core.control.single_axle import SingleAxlePlant
 from railgrip_core.model import vehicle_samples
 from railgrip_core.model.params import load_params_file
-from railgrip_core.model.sensors import Readings, exact_readings
+from railgrip_core.model.sensors import Readings
 from railgrip_core.model.vehicle_samples import VehicleSamples, optional, reading_field
 from railgrip_core.testing import load_run
 
@@ -34,7 +34,7 @@ def samples() -> VehicleSamples:
     exact["time_ns"] = np.arange(1, N + 1, dtype=np.int64) * 5_000_000
     exact["slipped"] = (rng.random((N, AXLES)) < 0.3).astype(np.uint8)
     measured = Readings(*(exact[name] + 0.25 for name in Readings._fields))
-    return VehicleSamples.of(measured, **exact)
+    return VehicleSamples.of(measured, *(exact[f] for f in vehicle_samples.EXACT_FIELDS))
 
 
 _READINGS = {reading_field(name) for name in Readings._fields}
@@ -59,11 +59,13 @@ def test_every_reading_has_its_field_and_its_topic():
         assert s.shape_of(reading_field(name)) == s.shape_of(name) == value.shape
 
 
-def test_without_sensors_the_readings_are_copies_of_the_exact_outputs():
+def test_without_sensors_the_readings_are_the_exact_outputs():
     s = samples()
-    exact = exact_readings({"wheel_speed": s.wheel_speed, "vehicle_speed": s.vehicle_speed})
-    assert exact.wheel_speed.tobytes() == s.wheel_speed.tobytes() and exact.wheel_speed is not s.wheel_speed
-    assert exact.vehicle_speed.tobytes() == s.vehicle_speed.tobytes()
+    assert list(vehicle_samples.EXACT_FIELDS) == [f for f in VehicleSamples.__dataclass_fields__ if f not in _READINGS]
+    bare = VehicleSamples.of(None, *(getattr(s, f) for f in vehicle_samples.EXACT_FIELDS))
+    assert bare.measured_wheel_speed is s.wheel_speed and bare.measured_vehicle_speed is s.vehicle_speed
+    named = VehicleSamples.without_sensors(**{f: getattr(s, f) for f in vehicle_samples.EXACT_FIELDS})
+    assert named.measured_wheel_speed is s.wheel_speed and named.demand is s.demand
 
 
 def test_an_output_a_plant_leaves_out_reads_nan():

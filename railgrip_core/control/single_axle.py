@@ -15,7 +15,6 @@ import numpy as np
 
 from ..model.params import ModelParams
 from ..model.solver import REST, Simulator, State
-from ..model.sensors import exact_readings
 from ..model.vehicle_samples import VehicleSamples
 
 
@@ -67,7 +66,7 @@ class SingleAxlePlant:
             adhesion_force=np.full((n, 1), self.sim.params.adhesion_force), slip_velocity=col(s.slip_velocity),
             slipped=col(s.slipped), applied_torque=col(s.applied_torque),
             demand=col(d[steps_per_sample - 1::steps_per_sample, 0]))
-        return VehicleSamples.of(exact_readings(exact), **exact)
+        return VehicleSamples.without_sensors(**exact)
 
 
 def _trapezoid_steps(first: float, values: np.ndarray, h: float) -> np.ndarray:

@@ -29,8 +29,7 @@ import numpy as np
 from .contact import contact_law
 from .vehicle import (MIN_LOAD_SHARE, SIMULTANEOUS, Vehicle, VehicleState, VehicleStepResult, load_shares,
                       rest_state)
-from .sensors import exact_readings
-from .vehicle_samples import VehicleSamples
+from .vehicle_samples import EXACT_FIELDS, VehicleSamples
 from .timebase import rate_to_period_ns
 from . import stick_loop  # the layout of the compiled loop's packed arguments (numba itself loads on first use)
 
@@ -605,12 +604,9 @@ class Plant:
         if not filled:
             out[6] = demands[steps_per_sample - 1::steps_per_sample]
             times[:] = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
-        exact = {"time_ns": times, "vehicle_speed": out_v, "vehicle_position": out_x, "wheel_speed": out[0],
-                 "wheel_angle": out[1], "tangential_force": out[2], "adhesion_force": out[3],
-                 "slip_velocity": out[4], "slipped": slipped, "applied_torque": out[5], "demand": out[6]}
-        if sensors is None:
-            readings = exact_readings(exact)
-        else:
+        exact = (times, out_v, out_x, out[0], out[1], out[2], out[3], out[4], slipped, out[5], out[6])  # EXACT_FIELDS
+        readings = None  # no sensor model: the exact values
+        if sensors is not None:
             readings = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None, times * 1e-9,
-                                             **exact)
-        return VehicleSamples.of(readings, **exact)
+                                             **dict(zip(EXACT_FIELDS, exact)))
+        return VehicleSamples.of(readings, *exact)

@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -263,19 +262,13 @@ class Readings(NamedTuple):
     """What the sensors read in one block, one entry per sensor by name (`_asdict()` is the mapping).
 
     A reading named X measures the exact output X of the same shape, and is that output itself where no sensor
-    model applies (`exact_readings`).  Each entry is the `VehicleSamples` field `measured_<X>`, and its topic
+    model applies (`VehicleSamples.of` with no readings).  Each entry is the `VehicleSamples` field `measured_<X>`, and its topic
     is `railgrip_core.bagio.topics.SENSOR_TOPICS[X]`: a new sensor is a field here, its model in
     `Sensors.measure_block`, and that one topic row.
     """
 
     wheel_speed: np.ndarray  #: (n, N) tooth wheel by edge timing [rad/s]
     vehicle_speed: np.ndarray  #: (n,) speed reference [m/s]
-
-
-def exact_readings(exact: Mapping[str, np.ndarray]) -> Readings:
-    """The readings without any sensor model: each a copy of the exact output of its name (`exact`: output
-    name -> array at the sample times, as `VehicleSamples` names them)."""
-    return Readings(*(np.array(exact[name], dtype=float, copy=True) for name in Readings._fields))
 
 
 class Sensors:

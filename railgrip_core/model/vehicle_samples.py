@@ -53,9 +53,18 @@ class VehicleSamples:
                 object.__setattr__(self, name, np.full(self.shape_of(name), np.nan))
 
     @classmethod
-    def of(cls, readings: Readings, **exact: np.ndarray) -> "VehicleSamples":
-        """The samples of the exact outputs `exact` (by field name) and the sensors' `readings`."""
-        return cls(**exact, **{reading_field(name): value for name, value in zip(Readings._fields, readings)})
+    def of(cls, readings: Readings | None, *exact: np.ndarray, **optional: np.ndarray) -> "VehicleSamples":
+        """The samples of the exact outputs `exact` (in the order of `EXACT_FIELDS`; the `optional()` ones by
+        name) and the sensors' `readings`; None: no sensor model, each reading is the exact output of its name
+        (the same array)."""
+        if readings is None:
+            readings = [exact[i] for i in _READING_SOURCES]
+        return cls(*exact, *readings, **optional)
+
+    @classmethod
+    def without_sensors(cls, **exact: np.ndarray) -> "VehicleSamples":
+        """`of(None, ...)` with every exact output by name."""
+        return cls.of(None, *[exact.pop(name) for name in EXACT_FIELDS], **exact)
 
     @property
     def measured(self) -> Readings:
@@ -87,6 +96,11 @@ class VehicleSamples:
 _READING_FIELDS = {reading_field(name): name for name in Readings._fields}  # field -> the output it measures
 VehicleSamples.__annotations__.update({f: "np.ndarray" for f in _READING_FIELDS})
 VehicleSamples = dataclass(frozen=True)(VehicleSamples)
+
+
+#: the exact outputs every plant gives, in field order (the positional arguments of `VehicleSamples.of`)
+EXACT_FIELDS = tuple(f.name for f in fields(VehicleSamples) if not f.kw_only and f.name not in _READING_FIELDS)
+_READING_SOURCES = tuple(EXACT_FIELDS.index(name) for name in Readings._fields)  # reading X is exact output X
 
 
 @cache
