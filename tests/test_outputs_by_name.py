@@ -34,7 +34,7 @@ def samples() -> VehicleSamples:
     exact["time_ns"] = np.arange(1, N + 1, dtype=np.int64) * 5_000_000
     exact["slipped"] = (rng.random((N, AXLES)) < 0.3).astype(np.uint8)
     measured = Readings(*(exact[name] + 0.25 for name in Readings._fields))
-    return VehicleSamples.of(measured, *(exact[f] for f in vehicle_samples.EXACT_FIELDS))
+    return VehicleSamples.of(measured, tuple(exact[f] for f in vehicle_samples.EXACT_FIELDS))
 
 
 _READINGS = {reading_field(name) for name in Readings._fields}
@@ -62,7 +62,7 @@ def test_every_reading_has_its_field_and_its_topic():
 def test_without_sensors_the_readings_are_the_exact_outputs():
     s = samples()
     assert list(vehicle_samples.EXACT_FIELDS) == [f for f in VehicleSamples.__dataclass_fields__ if f not in _READINGS]
-    bare = VehicleSamples.of(None, *(getattr(s, f) for f in vehicle_samples.EXACT_FIELDS))
+    bare = VehicleSamples.of(None, tuple(getattr(s, f) for f in vehicle_samples.EXACT_FIELDS))
     assert bare.measured_wheel_speed is s.wheel_speed and bare.measured_vehicle_speed is s.vehicle_speed
     named = VehicleSamples.without_sensors(**{f: getattr(s, f) for f in vehicle_samples.EXACT_FIELDS})
     assert named.measured_wheel_speed is s.wheel_speed and named.demand is s.demand

@@ -609,4 +609,4 @@ class Plant:
         if sensors is not None:
             readings = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None, times * 1e-9,
                                              **dict(zip(EXACT_FIELDS, exact)))
-        return VehicleSamples.of(readings, *exact)
+        return VehicleSamples.of(readings, exact)

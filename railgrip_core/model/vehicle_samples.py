@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 from functools import cache
+from operator import itemgetter
 
 import numpy as np
 
@@ -47,24 +48,21 @@ class VehicleSamples:
     # then, added below: measured_wheel_speed (n, N) tooth-wheel reading [rad/s], measured_vehicle_speed (n,)
     # speed reference reading [m/s], ... (`sensors.Readings`; the exact values when sensors are off)
 
-    def __post_init__(self) -> None:
-        for name in _optional_fields(type(self)):
-            if getattr(self, name) is None:
-                object.__setattr__(self, name, np.full(self.shape_of(name), np.nan))
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.__post_init__ = _nan_for_absent  # a subclass may declare `optional()` outputs
 
     @classmethod
-    def of(cls, readings: Readings | None, *exact: np.ndarray, **optional: np.ndarray) -> "VehicleSamples":
+    def of(cls, readings: Readings | None, exact: tuple[np.ndarray, ...], **optional: np.ndarray) -> "VehicleSamples":
         """The samples of the exact outputs `exact` (in the order of `EXACT_FIELDS`; the `optional()` ones by
         name) and the sensors' `readings`; None: no sensor model, each reading is the exact output of its name
         (the same array)."""
-        if readings is None:
-            readings = [exact[i] for i in _READING_SOURCES]
-        return cls(*exact, *readings, **optional)
+        return cls(*exact, *(_exact_readings(exact) if readings is None else readings), **optional)
 
     @classmethod
     def without_sensors(cls, **exact: np.ndarray) -> "VehicleSamples":
         """`of(None, ...)` with every exact output by name."""
-        return cls.of(None, *[exact.pop(name) for name in EXACT_FIELDS], **exact)
+        return cls.of(None, tuple(exact.pop(name) for name in EXACT_FIELDS), **exact)
 
     @property
     def measured(self) -> Readings:
@@ -93,14 +91,26 @@ class VehicleSamples:
         return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__})
 
 
+def _nan_for_absent(self) -> None:
+    """__post_init__ of a samples class with `optional()` outputs: NaN where the plant left one out."""
+    for name in _optional_fields(type(self)):
+        if getattr(self, name) is None:
+            object.__setattr__(self, name, np.full(self.shape_of(name), np.nan))
+
+
 _READING_FIELDS = {reading_field(name): name for name in Readings._fields}  # field -> the output it measures
 VehicleSamples.__annotations__.update({f: "np.ndarray" for f in _READING_FIELDS})
+if any(getattr(value, "kw_only", False) is True for value in vars(VehicleSamples).values()):
+    VehicleSamples.__post_init__ = _nan_for_absent  # (only then: it costs every block its call)
 VehicleSamples = dataclass(frozen=True)(VehicleSamples)
 
 
 #: the exact outputs every plant gives, in field order (the positional arguments of `VehicleSamples.of`)
 EXACT_FIELDS = tuple(f.name for f in fields(VehicleSamples) if not f.kw_only and f.name not in _READING_FIELDS)
-_READING_SOURCES = tuple(EXACT_FIELDS.index(name) for name in Readings._fields)  # reading X is exact output X
+# reading X is the exact output X: `_exact_readings(exact)` picks them out of the exact outputs in field order
+_READING_SOURCES = tuple(EXACT_FIELDS.index(name) for name in Readings._fields)
+_exact_readings = (itemgetter(*_READING_SOURCES) if len(_READING_SOURCES) > 1 else
+                   lambda exact: tuple(exact[i] for i in _READING_SOURCES))
 
 
 @cache
