@@ -608,5 +608,5 @@ class Plant:
         readings = None  # no sensor model: the exact values
         if sensors is not None:
             readings = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None, times * 1e-9,
-                                             **dict(zip(EXACT_FIELDS, exact)))
+                                             out[0], out_v, dict(zip(EXACT_FIELDS, exact)))
         return VehicleSamples.of(readings, exact)

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -290,13 +291,14 @@ class Sensors:
         self.reference.reset()
 
     def measure_block(self, step_t: np.ndarray, step_angle: np.ndarray, sample_t: np.ndarray,
-                      wheel_speed: np.ndarray, vehicle_speed: np.ndarray, **exact: np.ndarray) -> Readings:
+                      wheel_speed: np.ndarray, vehicle_speed: np.ndarray,
+                      exact: Mapping[str, np.ndarray] | None = None) -> Readings:
         """The `Readings` of one block: (measured wheel speed (n, N) [rad/s], measured vehicle speed (n,) [m/s]).
 
         step_angle is (n_steps, N) [rad] at step_t (n_steps,) [s]; wheel_speed (n, N) [rad/s] and
         vehicle_speed (n,) [m/s] are the exact values at sample_t, returned as they are where no sensor
-        model applies; `exact` holds the plant's other exact outputs at sample_t by name (`VehicleSamples`
-        fields), for a sensor of another quantity.
+        model applies; `exact` holds every exact output at sample_t by name (`VehicleSamples` fields), for a
+        sensor of another quantity.
         """
         kernel = compiled_block() if self.wheels and self.wheels[0].use_compiled else None
         if kernel is not None:  # the checks of ToothWheel.measure_block once for all wheels
