@@ -29,7 +29,7 @@ import numpy as np
 from .contact import contact_law
 from .vehicle import (MIN_LOAD_SHARE, SIMULTANEOUS, Vehicle, VehicleState, VehicleStepResult, load_shares,
                       rest_state)
-from .vehicle_samples import VehicleSamples
+from .vehicle_samples import EXACT_FIELDS, VehicleSamples
 from .timebase import rate_to_period_ns
 from . import stick_loop  # the layout of the compiled loop's packed arguments (numba itself loads on first use)
 
@@ -604,11 +604,9 @@ class Plant:
         if not filled:
             out[6] = demands[steps_per_sample - 1::steps_per_sample]
             times[:] = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
-        wheel_speed = out[0]
-        measured_w, measured_v = wheel_speed, out_v
+        exact = (times, out_v, out_x, out[0], out[1], out[2], out[3], out[4], slipped, out[5], out[6])  # EXACT_FIELDS
+        readings = None  # no sensor model: the exact values
         if sensors is not None:
-            measured_w, measured_v = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None,
-                                                           times * 1e-9, wheel_speed, out_v)
-            measured_w, measured_v = np.asarray(measured_w, dtype=float), np.asarray(measured_v, dtype=float)
-        return VehicleSamples(times, out_v, out_x, wheel_speed, out[1], out[2], out[3], out[4], slipped, out[5],
-                              out[6], measured_w, measured_v)
+            readings = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None, times * 1e-9,
+                                             out[0], out_v, dict(zip(EXACT_FIELDS, exact)))
+        return VehicleSamples.of(readings, exact)
