@@ -12,11 +12,16 @@ from __future__ import annotations
 import os
 
 
-def compile_in(namespace: dict, inlined, called, entries) -> dict:
+def compile_in(namespace: dict, inlined, called, entries, borrowed=()) -> dict:
     """Compile a loop module's functions with numba in place: the PARTS, `inlined` (inlined into their
     callers) and `called` (compiled on their own) replaced in `namespace` (the module's globals, through which compiled callers
     resolve them), then {name: compiled} of `entries`.  {} when numba is missing or RAILGRIP_NUMBA=0 (the
-    pure-Python path runs).  Compiled code is cached next to the module (numba's cache=True)."""
+    pure-Python path runs).  Compiled code is cached next to the module (numba's cache=True).
+
+    `borrowed`: those of `called` that only read and write arrays their caller holds (they allocate none and
+    return none) compile without numba's reference counting (NRT): numba otherwise increments and decrements
+    the count of every array argument at each call, an atomic operation each, which in a step's dozen calls
+    with up to 40 arrays cost more than the law's arithmetic.  The floating-point operations are the same."""
     if os.environ.get("RAILGRIP_NUMBA", "1") == "0":
         return {}
     try:
@@ -25,11 +30,12 @@ def compile_in(namespace: dict, inlined, called, entries) -> dict:
         return {}
     inline = numba.njit(cache=True, nogil=True, inline="always")
     jit = numba.njit(cache=True, nogil=True)
-    namespace.update(compiled_parts(jit))
+    namespace.update(compiled_parts())
     for name in inlined:
         namespace[name] = inline(namespace[name])
+    unmanaged = numba.njit(cache=True, nogil=True, _nrt=False)
     for name in called:
-        namespace[name] = jit(namespace[name])
+        namespace[name] = (unmanaged if name in borrowed else jit)(namespace[name])
     return {name: namespace[name] if name in called else jit(namespace[name]) for name in entries}
 
 
@@ -37,10 +43,14 @@ PARTS = ("drive_step", "book_step", "write_sample", "end_step")
 _COMPILED_PARTS: dict = {}
 
 
-def compiled_parts(jit) -> dict:
-    """{name: compiled} of this module's PARTS, compiled once with `jit` in this module's own globals, through
-    which they call each other (`end_step` calls `write_sample`); a loop module puts them in its globals."""
+def compiled_parts() -> dict:
+    """{name: compiled} of this module's PARTS, compiled once in this module's own globals, through which they
+    call each other (`end_step` calls `write_sample`); a loop module puts them in its globals.  They only read
+    and write their callers' arrays: compiled without reference counts (`compile_in`'s `borrowed`)."""
     if not _COMPILED_PARTS:
+        import numba
+
+        jit = numba.njit(cache=True, nogil=True, _nrt=False)
         for name in PARTS:
             globals()[name] = jit(globals()[name])
             _COMPILED_PARTS[name] = globals()[name]

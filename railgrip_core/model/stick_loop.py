@@ -43,7 +43,7 @@ def _build() -> dict:
             except ImportError:
                 return _COMPILED
             jit = numba.njit(cache=True, nogil=True)
-            globals().update(loop_parts.compiled_parts(jit))  # the parts it shares with the other laws' loops
+            globals().update(loop_parts.compiled_parts())  # the parts it shares with the other laws' loops
             # the helpers first: the compiled callers resolve them through this module's globals
             for name in ("_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset", "slip_step",
                          "_stick_closed_form", "run_sticking", "_block_sum", "_pairwise_sum"):
