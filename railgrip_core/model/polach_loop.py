@@ -20,6 +20,8 @@ Arrays (float64): `axles` (N, 7) per axle (r [m], J [kg·m²], M_opr [N·m], B [
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .loop_parts import book_step, compile_in, drive_step, end_step
@@ -31,8 +33,8 @@ _COMPILED = None  # {name: compiled function} once built; {} when numba is missi
 
 # Rows of the per-step scratch matrix (ROWS, N): one allocation per loop call, none per step.
 (_F1, _FW1, _FV1, _F2, _FW2, _FV2, _F3, _FW3, _FV3, _W2, _W3, _WHAT2, _WHAT3, _WB2, _WB3, _K, _GUESS, _P0, _PINF,
- _SHARES, _NEW, _G, _AII, _AIV, _FMAX, _DRIVE, _RESIST) = range(27)
-_ROWS = 27
+ _SHARES, _NEW, _G, _AII, _AIV, _FMAX, _DRIVE, _RESIST, _EP0, _EPINF) = range(29)
+_ROWS = 29
 
 
 def _build() -> dict:
@@ -40,13 +42,15 @@ def _build() -> dict:
     if _COMPILED is None:
         # the scalar leaves inlined by numba (~10 % faster); inlining the stages too compiles for minutes.  The
         # helpers come first: the compiled callers resolve them through this module's globals.
-        _COMPILED = compile_in(globals(), inlined=("creep_force_rates", "falling", "_coulomb", "_resistance"),
-                               called=("_rates", "_shares", "_stage_newton",
+        _COMPILED = compile_in(globals(), inlined=("creep_force_rates", "falling", "_coulomb", "_resistance",
+                                                   "_same", "_same_nonzero"),
+                               called=("_rates", "_start_rates", "_shares", "_stage_newton",
                                        "_wheel_root", "_body_residual", "_stage_bracketed", "_stage",
-                                       "_solve_with_load", "_rows", "_step", "polach_step", "_run"),
+                                       "_solve_with_load", "_step", "polach_step", "_run"),
                                entries=("run_polach", "polach_step"),
-                               borrowed=("_rates", "_shares", "_stage_newton", "_wheel_root", "_body_residual",
-                                         "_stage_bracketed", "_stage", "_solve_with_load", "_step", "_run"))
+                               borrowed=("_rates", "_start_rates", "_shares", "_stage_newton", "_wheel_root",
+                                         "_body_residual", "_stage_bracketed", "_stage", "_solve_with_load",
+                                         "_step", "_run"))
     return _COMPILED
 
 
@@ -67,6 +71,33 @@ def _rates(axles, ws, v, p0s, pinfs, vmin, F, Fw, Fv):
     for i in range(axles.shape[0]):
         F[i], Fw[i], Fv[i] = creep_force_rates(axles[i, 0] * ws[i] - v, v, p0s[i], pinfs[i], axles[i, 3],
                                                axles[i, 4], axles[i, 5], axles[i, 6], vmin)
+
+
+def _same(a, b):
+    """a and b are the same float64, bit for bit (0.0 and -0.0 differ; no NaN reaches here)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+def _same_nonzero(a, b):
+    """a == b and neither is zero: then the same bits, and the same as the argument `_stage` evaluated at (it
+    keeps the end value of an unknown that equals it, and 0.0 == -0.0)."""
+    return a == b and a != 0.0
+
+
+def _start_rates(axles, w0, v, p0s, pinfs, vmin, F, Fw, Fv, wk, end):
+    """`_rates` at a step's start, or the previous step's end evaluation (rows _F3, _FW3, _FV3 of wk) where it
+    had the same arguments (_W3, end[1], _EP0, _EPINF), bit for bit: the same function of the same bits gives
+    the same bits, so the copy is that evaluation.  end[0] = 1 if the rows hold one."""
+    n = axles.shape[0]
+    same = end[0] != 0.0 and _same_nonzero(v, end[1])
+    for i in range(n):
+        if not (_same_nonzero(w0[i], wk[_W3, i]) and _same(p0s[i], wk[_EP0, i]) and _same(pinfs[i], wk[_EPINF, i])):
+            same = False
+    if same:
+        for i in range(n):
+            F[i], Fw[i], Fv[i] = wk[_F3, i], wk[_FW3, i], wk[_FV3, i]
+    else:
+        _rates(axles, w0, v, p0s, pinfs, vmin, F, Fw, Fv)
 
 
 def _stage_newton(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, ws, v, F, Fw, Fv, g_s, aii_s, aiv_s):
@@ -159,16 +190,15 @@ def _stage_bracketed(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, ws, 
     return v
 
 
-def _stage(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, guess, v, ws, F, Fw, Fv, g_s, aii_s, aiv_s,
-           f_max):
+def _stage(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, guess, v, ws, F, Fw, Fv, wk):
     """`polach_step._stage` (with its bracketing fallback): ws, F, Fw, Fv filled at the end; returns v."""
     n = axles.shape[0]
     for i in range(n):
         ws[i] = guess[i]
     v, converged = _stage_newton(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, ws, v, F, Fw, Fv,
-                                 g_s, aii_s, aiv_s)
+                                 wk[_G], wk[_AII], wk[_AIV])
     if not converged:
-        v = _stage_bracketed(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, ws, f_max)
+        v = _stage_bracketed(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, ws, wk[_FMAX])
     # the Coulomb projections at the converged forces; one more evaluation if a held element's zero moved them
     _rates(axles, ws, v, p0s, pinfs, vmin, F, Fw, Fv)
     total = 0.0
@@ -198,17 +228,16 @@ def _shares(c_q, forces, min_share, out):
 
 
 def _solve_with_load(axles, kind, w0, w_hat, k, wb, v_hat, c_v, vb, t0s, t01s, c_q, has_transfer, min_share,
-                     vmin, guess, v_guess, forces_guess, ws, F, Fw, Fv, shares, new, p0s, pinfs, g_s, aii_s,
-                     aiv_s, f_max):
-    """`polach_step._solve_with_load` around the start evaluation (kind 0: F at (w0, v_guess)) or a stage
-    (kind 1); returns the stage's v (v_guess for kind 0)."""
+                     vmin, guess, v_guess, forces_guess, ws, F, Fw, Fv, wk, end):
+    """`polach_step._solve_with_load` around the start evaluation (kind 0: F at (w0, v_guess), `_start_rates`)
+    or a stage (kind 1); returns the stage's v (v_guess for kind 0)."""
     if not has_transfer:
         if kind == 0:
-            _rates(axles, w0, v_guess, t0s, t01s, vmin, F, Fw, Fv)
+            _start_rates(axles, w0, v_guess, t0s, t01s, vmin, F, Fw, Fv, wk, end)
             return v_guess
-        return _stage(axles, w_hat, k, wb, v_hat, c_v, vb, t0s, t01s, vmin, guess, v_guess, ws, F, Fw, Fv, g_s,
-                      aii_s, aiv_s, f_max)
+        return _stage(axles, w_hat, k, wb, v_hat, c_v, vb, t0s, t01s, vmin, guess, v_guess, ws, F, Fw, Fv, wk)
     n = axles.shape[0]
+    shares, new, p0s, pinfs = wk[_SHARES], wk[_NEW], wk[_P0], wk[_PINF]
     _shares(c_q, forces_guess, min_share, shares)
     v = v_guess
     for _ in range(MAX_LOAD_PASSES):
@@ -216,10 +245,9 @@ def _solve_with_load(axles, kind, w0, w_hat, k, wb, v_hat, c_v, vb, t0s, t01s, c
             p0s[i] = t0s[i] * shares[i]
             pinfs[i] = t01s[i] * shares[i]
         if kind == 0:
-            _rates(axles, w0, v_guess, p0s, pinfs, vmin, F, Fw, Fv)
+            _start_rates(axles, w0, v_guess, p0s, pinfs, vmin, F, Fw, Fv, wk, end)
         else:
-            v = _stage(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, guess, v_guess, ws, F, Fw, Fv, g_s,
-                       aii_s, aiv_s, f_max)
+            v = _stage(axles, w_hat, k, wb, v_hat, c_v, vb, p0s, pinfs, vmin, guess, v_guess, ws, F, Fw, Fv, wk)
         _shares(c_q, F, min_share, new)
         same = True
         for i in range(n):
@@ -241,32 +269,31 @@ def polach_step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, 
     """`polach_step.polach_vehicle_step` for one step of dt = body[4]: the end state in ws_out, Ts_out and
     scalars[0] (v), the result in slip_out, wimp_out, ev_out, first_out, slipping_out and scalars[1] (the
     body's Coulomb impulse).  wk is the (ROWS, N) scratch matrix."""
-    _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_share, *_rows(wk), ws_out, Ts_out,
-          slip_out, wimp_out, ev_out, first_out, slipping_out, scalars)
+    _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_share, wk, np.zeros(2), ws_out,
+          Ts_out, slip_out, wimp_out, ev_out, first_out, slipping_out, scalars)
 
 
-def _rows(wk):
-    """The scratch matrix's rows in `_step`'s order.  A loop takes them once per call: a view made per step
-    costs an atomic reference count (numba's NRT) at its making and its end, ~40 % of a step made them."""
-    return (wk[_F1], wk[_FW1], wk[_FV1], wk[_F2], wk[_FW2], wk[_FV2], wk[_F3], wk[_FW3], wk[_FV3], wk[_W2], wk[_W3],
-            wk[_K], wk[_GUESS], wk[_WHAT2], wk[_WHAT3], wk[_WB2], wk[_WB3], wk[_DRIVE], wk[_RESIST], wk[_SHARES],
-            wk[_NEW], wk[_P0], wk[_PINF], wk[_G], wk[_AII], wk[_AIV], wk[_FMAX])
-
-
-def _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_share, F1, Fw1, Fv1, F2, Fw2, Fv2,
-          F3, Fw3, Fv3, w2, w3, k, guess, w_hat2, w_hat3, wb2, wb3, drive, resist, shares, new, p0s, pinfs, g_s,
-          aii_s, aiv_s, f_max, ws_out, Ts_out, slip_out, wimp_out, ev_out, first_out, slipping_out, scalars):
-    """`polach_step` on the scratch rows (`_rows`)."""
+def _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_share, wk, end, ws_out, Ts_out,
+          slip_out, wimp_out, ev_out, first_out, slipping_out, scalars):
+    """`polach_step`.  end = [1 if the rows _F3, _FW3, _FV3 of wk hold the end evaluation of the step before
+    (0 at a loop call's first step), its v]: the start evaluation reuses it where its arguments are the same
+    bits (`_start_rates`), and this step leaves its own there."""
     n = axles.shape[0]
     M, h, vmin = body[0], body[4], body[5]
+    drive, resist = wk[_DRIVE], wk[_RESIST]
     for i in range(n):
         m = torques[i]
         drive[i] = m if m > 0.0 else 0.0
         resist[i] = axles[i, 2] + (-m if m < 0.0 else 0.0)
+    F1, Fw1, Fv1 = wk[_F1], wk[_FW1], wk[_FV1]
+    F2, Fw2, Fv2 = wk[_F2], wk[_FW2], wk[_FV2]
+    F3, Fw3, Fv3 = wk[_F3], wk[_FW3], wk[_FV3]
+    w2, w3, k, guess = wk[_W2], wk[_W3], wk[_K], wk[_GUESS]
+    w_hat2, w_hat3, wb2, wb3 = wk[_WHAT2], wk[_WHAT3], wk[_WB2], wk[_WB3]
 
     # Stage 1: the forces at the start, at the loads of those very forces.
     _solve_with_load(axles, 0, w0, w_hat2, k, wb2, 0.0, 0.0, 0.0, t0s, t01s, c_q, has_transfer, min_share, vmin,
-                     guess, v0, T0, w2, F1, Fw1, Fv1, shares, new, p0s, pinfs, g_s, aii_s, aiv_s, f_max)
+                     guess, v0, T0, w2, F1, Fw1, Fv1, wk, end)
     r1 = _resistance(body, v0)
     sum_f1 = 0.0
     for i in range(n):
@@ -284,8 +311,7 @@ def _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_sh
     v_hat2 = v0 + c2 * sum_f1
     vb2 = hg * r1 / M
     v2 = _solve_with_load(axles, 1, w0, w_hat2, k, wb2, v_hat2, c2, vb2, t0s, t01s, c_q, has_transfer, min_share,
-                          vmin, guess, v0, F1, w2, F2, Fw2, Fv2,
-                          shares, new, p0s, pinfs, g_s, aii_s, aiv_s, f_max)
+                          vmin, guess, v0, F1, w2, F2, Fw2, Fv2, wk, end)
     r2 = _resistance(body, v2)
     r3 = _resistance(body, v2 + (1.0 - GAMMA) / GAMMA * (v2 - v0))
     sum_f2 = 0.0
@@ -302,8 +328,8 @@ def _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_sh
     v_hat3 = v0 + 2.0 * W * h * (sum_f1 + sum_f2) / M
     vb3 = h * (W * r1 + W * r2 + D * r3) / M
     v3 = _solve_with_load(axles, 1, w0, w_hat3, k, wb3, v_hat3, c3, vb3, t0s, t01s, c_q, has_transfer, min_share,
-                          vmin, guess, v0 + (v2 - v0) / GAMMA, F2, w3, F3, Fw3, Fv3,
-                          shares, new, p0s, pinfs, g_s, aii_s, aiv_s, f_max)
+                          vmin, guess, v0 + (v2 - v0) / GAMMA, F2, w3, F3, Fw3, Fv3, wk,
+                          end)
 
     sum_f3 = 0.0
     for i in range(n):
@@ -323,6 +349,10 @@ def _step(axles, body, v0, w0, T0, torques, t0s, t01s, c_q, has_transfer, min_sh
         sum_f3 += F3[i]
     scalars[0] = v3
     scalars[1] = M * (v_hat3 + c3 * sum_f3 - v3)
+    for i in range(n):  # the grips of F3, Fw3, Fv3 (w3 and v3 are their other arguments)
+        wk[_EP0, i] = wk[_P0, i] if has_transfer else t0s[i]
+        wk[_EPINF, i] = wk[_PINF, i] if has_transfer else t01s[i]
+    end[0], end[1] = 1.0, v3
 
 
 # --- the loop ---------------------------------------------------------------------------------------------------
@@ -338,26 +368,24 @@ def run_polach(axles, body, sv, demands, applied, drive, drive_torque, t0s, load
     The operations are those of `drive.Drive.step`, `polach_vehicle_step`, `Plant._general` and the sampling
     in `Plant.advance`, in order (`loop_parts`)."""
     n_axles = axles.shape[0]
-    wk = np.empty((_ROWS, n_axles))
-    io = np.empty((10, n_axles))
-    scalars = np.empty(2)
     return _run(axles, body, sv, demands, applied, drive, drive_torque, t0s, load_transfer, has_transfer, min_share,
                 min_edge, step_angle, record_angles, out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_v,
                 out_x, sample, steps_per_sample, countdown, k_out, k0, k1, t01s, period, step_base, acc, totals,
-                out_flags, onset_buf, n_onsets, *_rows(wk), io[0], io[1], io[2], io[3], io[4], io[5], io[6], io[7],
-                io[8], io[9], scalars)
+                out_flags, onset_buf, n_onsets, np.empty((_ROWS, n_axles)), np.empty((10, n_axles)), np.zeros(4))
 
 
 def _run(axles, body, sv, demands, applied, drive, drive_torque, t0s, load_transfer, has_transfer, min_share,
          min_edge, step_angle, record_angles, out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_v, out_x,
          sample, steps_per_sample, countdown, k_out, k0, k1, t01s, period, step_base, acc, totals, out_flags,
-         onset_buf, n_onsets, F1, Fw1, Fv1, F2, Fw2, Fv2, F3, Fw3, Fv3, w2, w3, k_, guess, w_hat2, w_hat3, wb2, wb3,
-         drive_, resist, shares, new, p0s, pinfs, g_s, aii_s, aiv_s, f_max, ws_in, Ts_in, torques, ws_o, Ts_o,
-         slip_o, wimp_o, ev_o, first_o, slipping_o, scalars):
-    """`run_polach`'s loop on the arrays it allocated (without reference counts: `loop_parts.compile_in`)."""
+         onset_buf, n_onsets, wk, io, scal):
+    """`run_polach`'s loop on the scratch it allocated: wk (ROWS, N), io (10, N) the step's inputs and outputs,
+    scal [v_end, body impulse, `_step`'s end]."""
     n_axles = axles.shape[0]
     dt = body[4]
     w0, t0 = 3, 3 + n_axles
+    ws_in, Ts_in, torques, ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, slipping_o = (
+        io[0], io[1], io[2], io[3], io[4], io[5], io[6], io[7], io[8], io[9])
+    scalars, end = scal[0:2], scal[2:4]
     for k in range(k0, k1):
         drive_step(drive, demands, k, sv, applied, drive_torque)
         v = sv[0]
@@ -367,9 +395,8 @@ def _run(axles, body, sv, demands, applied, drive, drive_torque, t0s, load_trans
             ws_in[i] = sv[w0 + i]
             Ts_in[i] = sv[t0 + i]
             torques[i] = applied[k, i]
-        _step(axles, body, v, ws_in, Ts_in, torques, t0s, t01s, load_transfer, has_transfer, min_share, F1, Fw1,
-              Fv1, F2, Fw2, Fv2, F3, Fw3, Fv3, w2, w3, k_, guess, w_hat2, w_hat3, wb2, wb3, drive_, resist, shares,
-              new, p0s, pinfs, g_s, aii_s, aiv_s, f_max, ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, slipping_o, scalars)
+        _step(axles, body, v, ws_in, Ts_in, torques, t0s, t01s, load_transfer, has_transfer, min_share, wk, end,
+              ws_o, Ts_o, slip_o, wimp_o, ev_o, first_o, slipping_o, scalars)
         n_onsets = book_step(sv, acc, onset_buf, n_onsets, step_base + k, dt, v, scalars, ws_in, ws_o, Ts_o,
                              slip_o, wimp_o, ev_o, first_o, slipping_o)
         countdown, k_out = end_step(sv, applied, k, k_out, countdown, sample, steps_per_sample, record_angles,
