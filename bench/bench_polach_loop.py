@@ -4,7 +4,7 @@ with this one (OLD, NEW, OLD, NEW ...) so that a change of the machine's load hi
 
 Run from the repository root:
 
-    python bench/bench_polach_loop.py [--python-seconds S] [--repeats N] [--tree OLD] [--rounds R]
+    python bench/bench_polach_loop.py [--python-seconds S] [--repeats N] [--tree OLD] [--rounds R] [--floor]
 
 Cases, in one process per tree and round: `config/scenarios/polach_emu_wet_patch.yaml` (four axles, 16 s)
 through the compiled loop (`polach_loop`), the same scenario's first S seconds through the pure-Python step
@@ -13,6 +13,12 @@ through the compiled loop (`polach_loop`), the same scenario's first S seconds t
 no bag), best of N (and of the R rounds).  Printed: wall time, real-time factor, and the ratio of each to the
 compiled Polach loop (of this tree); with --tree the ratio of this tree's wall time to OLD's per case; the load
 average.  OLD runs its own code from its own directory (PYTHONPATH, its scenarios and numba cache).
+
+--floor prints where a step's time goes instead (this tree): the law evaluations a step makes per axle (counted
+in the pure-Python step over the first S seconds; the compiled loop makes one fewer: it takes a step's start
+evaluation from the step before), the CPU time of one evaluation compiled (`polach.creep_force_rates` over the
+run's own sampled (w, v) and grips), the loop's CPU time per step, and the floor they give: evaluations times
+their cost, as a real-time factor.
 
 Not a test: it prints a table.  Wall times are of one process on whatever machine runs it.
 """
@@ -70,13 +76,95 @@ def in_child(tree: Path, python_seconds: float, repeats: int) -> list[tuple[str,
     return [tuple(row) for row in json.loads(out.splitlines()[-1])]
 
 
+def floor(python_seconds: float, repeats: int) -> None:
+    """Print the breakdown of `--floor` (module docstring)."""
+    import numba
+    import numpy as np
+
+    import railgrip_core.model.polach_step as polach_step
+    from railgrip_core.model import polach
+    from railgrip_core.model.plant import Plant
+    from railgrip_core.runs.scenario import load_scenario, make_plant, simulate_vehicle
+
+    sc = load_scenario("config/scenarios/polach_emu_wet_patch.yaml")
+    samples, _ = simulate_vehicle(sc)
+    cpu = float("inf")
+    for _ in range(repeats):
+        start = time.process_time()
+        simulate_vehicle(sc)
+        cpu = min(cpu, time.process_time() - start)
+    n_steps = round(sc.duration * sc.physics_rate)
+    counts = {"evaluations": 0, "steps": 0}
+    forces, step = polach_step._Axles.forces, polach_step.polach_vehicle_step
+
+    def counted_forces(self, *a):
+        counts["evaluations"] += self.n
+        return forces(self, *a)
+
+    def counted_step(*a):
+        counts["steps"] += 1
+        return step(*a)
+
+    polach_step._Axles.forces, polach_step.polach_vehicle_step = counted_forces, counted_step
+    Plant.reference_only = True
+    try:
+        simulate_vehicle(dataclasses.replace(sc, duration=python_seconds))
+    finally:
+        Plant.reference_only = False
+        polach_step._Axles.forces, polach_step.polach_vehicle_step = forces, step
+    n_axles = samples.wheel_speed.shape[1]
+    per_axle = counts["evaluations"] / counts["steps"] / n_axles
+    # one evaluation: the run's sampled states (w = r omega - v per axle, v), each axle's grips and constants
+    plant = make_plant(sc)
+    axles, body = (np.array(x, dtype=float) for x in plant.contact.stick_constants(plant.vehicle, plant.dt))
+    grips = np.array([plant.contact.grip(a.params) for a in plant.vehicle.axles])
+    w = (samples.wheel_speed * axles[:, 0] - samples.vehicle_speed[:, None]).ravel()
+    v = np.repeat(samples.vehicle_speed, n_axles)
+    which = np.tile(np.arange(n_axles), len(samples.vehicle_speed))
+    law = numba.njit(polach.creep_force_rates)
+
+    @numba.njit
+    def evaluate(w, v, which, axles, grips, vmin, times):
+        total = 0.0
+        for _ in range(times):
+            for j in range(w.shape[0]):
+                i = which[j]
+                f = law(w[j], v[j], grips[i, 0], grips[i, 1], axles[i, 3], axles[i, 4], axles[i, 5], axles[i, 6], vmin)
+                total += f[0] + f[1] + f[2]
+        return total
+
+    evaluate(w, v, which, axles, grips, body[5], 1)
+    times = max(1, 2_000_000 // len(w))
+    one = float("inf")
+    for _ in range(repeats):
+        start = time.process_time()
+        evaluate(w, v, which, axles, grips, body[5], times)
+        one = min(one, (time.process_time() - start) / (times * len(w)))
+    loop_evaluations = (per_axle - 1.0) * n_axles  # the start evaluation comes from the step before
+    floor_s = loop_evaluations * one
+    per_step = cpu / n_steps
+    print(f"load average {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores); CPU times, best of {repeats}")
+    print(f"law evaluations per axle and step (pure-Python step, first {python_seconds:g} s): {per_axle:.2f}; "
+          f"in the compiled loop {per_axle - 1.0:.2f}, {loop_evaluations:.1f} per step for {n_axles} axles")
+    print(f"one evaluation (F, dF/dw, dF/dv; exp and atan from libm): {one * 1e9:.1f} ns")
+    print(f"floor: {loop_evaluations:.1f} x {one * 1e9:.1f} ns = {floor_s * 1e6:.2f} us per step, "
+          f"{1.0 / (floor_s * sc.physics_rate):.0f}x real time at {sc.physics_rate:g} Hz")
+    print(f"simulate_vehicle (compiled loop, the Python around it): {cpu:.3f} s CPU for {sc.duration:g} s, "
+          f"{per_step * 1e6:.2f} us per step, {sc.duration / cpu:.1f}x real time; the evaluations are "
+          f"{floor_s / per_step:.0%} of it")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--python-seconds", type=float, default=1.0, help="sim time of the pure-Python run [s]")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--tree", type=Path, help="another source tree, run alternately as the baseline")
     ap.add_argument("--rounds", type=int, default=1, help="with --tree: OLD, NEW pairs")
+    ap.add_argument("--floor", action="store_true", help="where a step's time goes (this tree), no table")
     args = ap.parse_args()
+    if args.floor:
+        floor(args.python_seconds, args.repeats)
+        return
     here = Path(__file__).resolve().parent.parent
     if args.tree is None:
         rows = {"new": measure(args.python_seconds, args.repeats)}
