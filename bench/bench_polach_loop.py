@@ -10,9 +10,9 @@ Cases, in one process per tree and round: `config/scenarios/polach_emu_wet_patch
 through the compiled loop (`polach_loop`), the same scenario's first S seconds through the pure-Python step
 (`Plant.reference_only`; its rate is per simulated second, so the short run stands for the whole), and
 `emu_full_wet_patch.yaml` (the paper's law, its compiled loop).  The simulation alone (`scenario.simulate_vehicle`,
-no bag), best of N (and of the R rounds).  Printed: wall time, real-time factor, and the ratio of each to the
-compiled Polach loop (of this tree); with --tree the ratio of this tree's wall time to OLD's per case; the load
-average.  OLD runs its own code from its own directory (PYTHONPATH, its scenarios and numba cache).
+no bag), best of N (and of the R rounds).  Printed: wall and CPU time, the real-time factor of each, and the
+ratio of each case's wall time to the compiled Polach loop's (of this tree); with --tree the ratio of this
+tree's CPU time to OLD's per case; the load average.  OLD runs its own code from its own directory (PYTHONPATH, its scenarios and numba cache).
 
 --floor prints where a step's time goes instead (this tree): the law evaluations a step makes per axle (counted
 in the pure-Python step over the first S seconds; the compiled loop makes one fewer: it takes a step's start
@@ -37,36 +37,38 @@ from pathlib import Path
 CASES = ("polach, compiled loop", "polach, pure Python", "paper, compiled loop")
 
 
-def best_of(scenario, repeats: int, reference: bool) -> float:
+def best_of(scenario, repeats: int, reference: bool) -> tuple[float, float]:
+    """(best wall time [s], best CPU time of the process [s]) of `repeats` runs."""
     from railgrip_core.model.plant import Plant
     from railgrip_core.runs.scenario import simulate_vehicle
 
     Plant.reference_only = reference
     try:
-        best = float("inf")
+        wall = cpu = float("inf")
         for _ in range(repeats):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             simulate_vehicle(scenario)
-            best = min(best, time.perf_counter() - start)
-        return best
+            wall, cpu = min(wall, time.perf_counter() - start), min(cpu, time.process_time() - start_cpu)
+        return wall, cpu
     finally:
         Plant.reference_only = False
 
 
-def measure(python_seconds: float, repeats: int) -> list[tuple[str, float, float]]:
-    """[(case, sim time [s], best wall time [s])] of the tree that is imported (the current directory's)."""
+def measure(python_seconds: float, repeats: int) -> list[tuple[str, float, float, float]]:
+    """[(case, sim time [s], best wall time [s], best CPU time [s])] of the tree that is imported (the current
+    directory's)."""
     from railgrip_core.runs.scenario import load_scenario, simulate_vehicle
 
     polach = load_scenario("config/scenarios/polach_emu_wet_patch.yaml")
     paper = load_scenario("config/scenarios/emu_full_wet_patch.yaml")
     short = dataclasses.replace(polach, duration=python_seconds)
     simulate_vehicle(polach), simulate_vehicle(paper)  # compile or load the compiled code first
-    return [(CASES[0], polach.duration, best_of(polach, repeats, False)),
-            (CASES[1], short.duration, best_of(short, 1, True)),
-            (CASES[2], paper.duration, best_of(paper, repeats, False))]
+    return [(CASES[0], polach.duration, *best_of(polach, repeats, False)),
+            (CASES[1], short.duration, *best_of(short, 1, True)),
+            (CASES[2], paper.duration, *best_of(paper, repeats, False))]
 
 
-def in_child(tree: Path, python_seconds: float, repeats: int) -> list[tuple[str, float, float]]:
+def in_child(tree: Path, python_seconds: float, repeats: int) -> list[tuple[str, float, float, float]]:
     """`measure` in a process of its own that imports `tree`'s code from `tree`'s directory."""
     code = ("import json, sys; sys.path.insert(0, sys.argv[1]); import bench_polach_loop as b; "
             "print(json.dumps(b.measure(float(sys.argv[2]), int(sys.argv[3]))))")
@@ -174,16 +176,17 @@ def main() -> None:
             for label, tree in (("old", args.tree.resolve()), ("new", here)):
                 run = in_child(tree, args.python_seconds, args.repeats)
                 rows[label] = run if label not in rows else [
-                    (a[0], a[1], min(a[2], b[2])) for a, b in zip(rows[label], run)]
+                    (a[0], a[1], min(a[2], b[2]), min(a[3], b[3])) for a, b in zip(rows[label], run)]
     base = rows["new"][0][2] / rows["new"][0][1]
-    print(f"load average {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
-    print(f"{'tree':4} {'case':<24} {'sim [s]':>8} {'wall [s]':>9} {'x real time':>12} "
-          f"{'wall/sim vs compiled polach':>28} {'wall vs OLD':>12}")
+    print(f"load average {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores); x real time = sim / wall, and sim / CPU "
+          "(the process's CPU time: what the run costs, whatever the load)")
+    print(f"{'tree':4} {'case':<24} {'sim [s]':>8} {'wall [s]':>9} {'CPU [s]':>8} {'x real time':>12} "
+          f"{'(of CPU)':>9} {'wall/sim vs compiled polach':>28} {'CPU vs OLD':>11}")
     for label in ("old", "new"):
-        for k, (name, sim, wall) in enumerate(rows.get(label, ())):
-            vs_old = f"{wall / rows['old'][k][2]:.2f}" if "old" in rows and label == "new" else ""
-            print(f"{label:4} {name:<24} {sim:>8.1f} {wall:>9.3f} {sim / wall:>12.1f} {wall / sim / base:>28.2f} "
-                  f"{vs_old:>12}")
+        for k, (name, sim, wall, cpu) in enumerate(rows.get(label, ())):
+            vs_old = f"{cpu / rows['old'][k][3]:.2f}" if "old" in rows and label == "new" else ""
+            print(f"{label:4} {name:<24} {sim:>8.1f} {wall:>9.3f} {cpu:>8.3f} {sim / wall:>12.1f} {sim / cpu:>9.1f} "
+                  f"{wall / sim / base:>28.2f} {vs_old:>11}")
 
 
 if __name__ == "__main__":
