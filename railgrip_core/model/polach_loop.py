@@ -13,6 +13,13 @@ of `loop_parts` are compiled as they are, not copied); tests/test_polach_loop.py
 numba stays optional: without it (or with RAILGRIP_NUMBA=0) `compiled()` returns None and `Plant` runs the
 pure-Python step.  The compiled code is cached next to this file (numba's cache=True).
 
+What a step costs (docs/contact_models.md, "The compiled loop"; `bench/bench_polach_loop.py --floor`): the law's
+evaluations, ~6 per axle, are most of it.  Two things keep the rest small without changing a bit: the helpers
+run without numba's reference counts (`loop_parts.compile_in`'s `borrowed`: numba would count the references of
+every array argument and view at each call, an atomic operation each, ~40 % of a step), and a step's start
+evaluation is the step before's end evaluation when its arguments are the same bits (`_start_rates`; the
+reference evaluates it again).
+
 Arrays (float64): `axles` (N, 7) per axle (r [m], J [kg·m²], M_opr [N·m], B [s/m], k_A, k_S, kappa [N]) and
 `body` (M_v [kg], Davis A [N], B [N·s/m], C [N·s²/m²], dt [s], v_min [m/s]), both from
 `polach.Polach.stick_constants`; the state vector `sv` and the drive vector as in `stick_loop`.
@@ -40,15 +47,16 @@ _ROWS = 29
 def _build() -> dict:
     global _COMPILED
     if _COMPILED is None:
-        # the scalar leaves inlined by numba (~10 % faster); inlining the stages too compiles for minutes.  The
-        # helpers come first: the compiled callers resolve them through this module's globals.
+        # the scalar leaves and `_rates` inlined by numba (~10 % and ~5 % faster); inlining the stages too
+        # compiles for minutes.  The helpers come first: the compiled callers resolve them through this module's
+        # globals.  All but the two entries, which allocate, run without reference counts (`borrowed`).
         _COMPILED = compile_in(globals(), inlined=("creep_force_rates", "falling", "_coulomb", "_resistance",
-                                                   "_same", "_same_nonzero"),
-                               called=("_rates", "_start_rates", "_shares", "_stage_newton",
+                                                   "_same", "_same_nonzero", "_rates"),
+                               called=("_start_rates", "_shares", "_stage_newton",
                                        "_wheel_root", "_body_residual", "_stage_bracketed", "_stage",
                                        "_solve_with_load", "_step", "polach_step", "_run"),
                                entries=("run_polach", "polach_step"),
-                               borrowed=("_rates", "_start_rates", "_shares", "_stage_newton", "_wheel_root",
+                               borrowed=("_start_rates", "_shares", "_stage_newton", "_wheel_root",
                                          "_body_residual", "_stage_bracketed", "_stage", "_solve_with_load",
                                          "_step", "_run"))
     return _COMPILED
