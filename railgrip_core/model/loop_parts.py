@@ -18,10 +18,11 @@ def compile_in(namespace: dict, inlined, called, entries, borrowed=()) -> dict:
     resolve them), then {name: compiled} of `entries`.  {} when numba is missing or RAILGRIP_NUMBA=0 (the
     pure-Python path runs).  Compiled code is cached next to the module (numba's cache=True).
 
-    `borrowed`: those of `called` that only read and write arrays their caller holds (they allocate none and
-    return none) compile without numba's reference counting (NRT): numba otherwise increments and decrements
-    the count of every array argument at each call, an atomic operation each, which in a step's dozen calls
-    with up to 40 arrays cost more than the law's arithmetic.  The floating-point operations are the same."""
+    `borrowed`: those of `called` that only read and write arrays their caller holds (they allocate none, and
+    return or keep none, not even a view) compile without numba's reference counting (its `_nrt=False`):
+    numba otherwise increments and decrements the count of every array argument and view at each call, an
+    atomic operation each, ~30 % of a Polach step (docs/contact_models.md).  The floating-point operations
+    are the same."""
     if os.environ.get("RAILGRIP_NUMBA", "1") == "0":
         return {}
     try:

@@ -16,7 +16,7 @@ pure-Python step.  The compiled code is cached next to this file (numba's cache=
 What a step costs (docs/contact_models.md, "The compiled loop"; `bench/bench_polach_loop.py --floor`): the law's
 evaluations, ~6 per axle, are most of it.  Two things keep the rest small without changing a bit: the helpers
 run without numba's reference counts (`loop_parts.compile_in`'s `borrowed`: numba would count the references of
-every array argument and view at each call, an atomic operation each, ~40 % of a step), and a step's start
+every array argument and view at each call, an atomic operation each, ~30 % of a step), and a step's start
 evaluation is the step before's end evaluation when its arguments are the same bits (`_start_rates`; the
 reference evaluates it again).
 
