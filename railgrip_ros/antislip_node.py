@@ -45,9 +45,15 @@ SETTINGS: dict[str, tuple[Any, str, str]] = {
                              "takes one command per publish period)"),
     "array_topics": (False, "-", "take the tooth wheels from sensors/axles/wheel_speed and send one `commands` "
                      "array per period (the sim's all-axle topics) instead of the per-axle topics"),
+    "lockstep": (False, "-", "the sim runs in lock-step with this node (railgrip run): take the sensors only at "
+                 "the control instants and send a control period's commands, one per publish period, at once"),
+    "stop_time": (0.0, "s", "with lockstep: send no command for a period that starts at or after this sim time "
+                  "(0 = none; a scenario file as --params gives its duration)"),
 }
 _CLOCK = struct.Struct("<iI")
 _FLUSH_PERIOD = 0.02  # [s] wall: the pending commands' flush timer, and the longest wait for an input
+_SERVICE_PERIOD = 0.1  # [s] wall between the executor's turns for the node's services (lock-step loop)
+_LONGEST_SLEEP = 0.05  # [s] wall: the longest the lock-step loop sleeps before it looks at /clock
 
 
 def wheel_topics(n_axles: int) -> list[str]:
@@ -73,6 +79,8 @@ def read_params_file(path: str) -> tuple[dict, dict]:
     axles = doc.get("vehicle", {}).get("axles") if isinstance(doc.get("vehicle"), Mapping) else None
     if isinstance(axles, list) and "n_axles" not in node:
         node["n_axles"] = len(axles)  # a scenario file: its vehicle's driven axles
+    if "controller" in doc and isinstance(doc.get("duration"), (int, float)) and "stop_time" not in node:
+        node["stop_time"] = float(doc["duration"])  # a scenario file: no command beyond its last period
     if "controller" in doc and isinstance(doc.get("parameters"), str):
         # a scenario file: its parameter file gives r and the controller's physical constants (as in batch)
         from pathlib import Path
@@ -133,19 +141,23 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        waiter = TakeWaiter(node.input_subs, node.context)
-        next_spin = 0.0
         try:
-            while not stop.is_set() and rclpy.ok():
-                waiter.wait(_FLUSH_PERIOD)
-                node.take_inputs()
-                if time.monotonic() >= next_spin:  # the flush timer and the node's services
-                    executor.spin_once(timeout_sec=0.0)
-                    next_spin = time.monotonic() + _FLUSH_PERIOD
+            if node.lockstep:
+                node.run_lockstep(executor, stop)
+                return 0
+            waiter = TakeWaiter(node.input_subs, node.context)
+            next_spin = 0.0
+            try:
+                while not stop.is_set() and rclpy.ok():
+                    waiter.wait(_FLUSH_PERIOD)
+                    node.take_inputs()
+                    if time.monotonic() >= next_spin:  # the flush timer and the node's services
+                        executor.spin_once(timeout_sec=0.0)
+                        next_spin = time.monotonic() + _FLUSH_PERIOD
+            finally:
+                waiter.destroy()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        finally:
-            waiter.destroy()
         return 0
     finally:
         if node is not None:
@@ -167,17 +179,19 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
 
     from railgrip_core.bagio.topics import COMMANDS_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC
 
-    from .command_intake import take_all, taken_by_caller
+    from .command_intake import RunWaiter, latest_qos, take_all, take_latest, taken_by_caller
     from .conversions import COMMAND_QOS, STATE_QOS, StartupError
 
     class _Antislip(Node):
         def __init__(self):
             super().__init__(NODE, **node_kwargs)
             s = self._declare(dict(settings or {}))
+            self.lockstep = bool(s["lockstep"]) and loop_takes_inputs
             try:
                 self.loop = OnlineLoop(controller, s["n_axles"], (s["wheel_radius"],) * s["n_axles"],
                                        s["publish_rate"], demand_per_period=s["demand_per_period"],
-                                       every_sample=s["publish_every_sample"])
+                                       every_sample=s["publish_every_sample"], ahead=self.lockstep,
+                                       stop_time=s["stop_time"])
             except (RailgripError, ValueError) as err:
                 raise StartupError(str(err)) from None
             n = s["n_axles"]
@@ -185,17 +199,19 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
             self._pubs = ([self.create_publisher(Float64MultiArray, COMMANDS_TOPIC, COMMAND_QOS)] if self._arrays
                           else [self.create_publisher(Float64, t, COMMAND_QOS) for t in command_topics(n)])
             group = taken_by_caller() if loop_takes_inputs else None
-            clock = self.create_subscription(Clock, "/clock", self._on_clock, STATE_QOS, raw=True,
+            # lock-step: only the newest /clock and the newest sample of each sensor topic count (run_lockstep)
+            sensor_qos = latest_qos() if self.lockstep else STATE_QOS
+            clock = self.create_subscription(Clock, "/clock", self._on_clock, sensor_qos, raw=True,
                                              callback_group=group)
             self._inputs = [self.create_subscription(
                 Float64, "sensors/vehicle_speed", lambda d: self._fed(self.loop.vehicle_speed, cdr.decode_float64(d)),
-                STATE_QOS, raw=True, callback_group=group)]
+                sensor_qos, raw=True, callback_group=group)]
             if self._arrays:
                 self._inputs.append(self.create_subscription(Float64MultiArray, MEASURED_WHEEL_SPEEDS_TOPIC,
-                                                             self._on_wheel_speeds, STATE_QOS, raw=True,
+                                                             self._on_wheel_speeds, sensor_qos, raw=True,
                                                              callback_group=group))
             else:
-                self._inputs += [self.create_subscription(Float64, topic, self._wheel_callback(k), STATE_QOS,
+                self._inputs += [self.create_subscription(Float64, topic, self._wheel_callback(k), sensor_qos,
                                                           raw=True, callback_group=group)
                                  for k, topic in enumerate(wheel_topics(n))]
             self._inputs_matched = False
@@ -204,12 +220,18 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
                                               COMMAND_QOS, raw=True, callback_group=group)
             # the order of `take_inputs`: the samples and the demand before the /clock that completes them
             self.input_subs = [*self._inputs, demand, clock]
+            self._clock_sub, self._demand_sub = clock, demand
             self.published = 0
             # Commands wait here until every command topic has a subscriber: in lock-step the sim takes the
             # k-th command for period k, so one published before the sim's subscription matched would be lost
             # and the sim would wait for it forever.
             self._pending: list[tuple[float, ...]] = []
-            self.create_timer(_FLUSH_PERIOD, self._flush)
+            self._instant: int | None = None  # lock-step: the control instant [ns] whose sample is awaited
+            self._instant_done = 0  # lock-step: the latest instant fed [ns]
+            self._held_samples: list = [None] * len(self._inputs)  # lock-step: newest (raw, info) per sensor
+            self._stopped = False
+            if not self.lockstep:  # (run_lockstep flushes in its own loop)
+                self.create_timer(_FLUSH_PERIOD, self._flush)
             self.get_logger().info(f"{controller!r} on {n} axle(s) at {controller.rate:g} Hz of sim time")
 
         def _declare(self, given: dict) -> dict:
@@ -243,6 +265,103 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
             topics does not change what it computes); how many messages."""
             return sum(take_all(sub, sub.callback) for sub in self.input_subs)
 
+        def run_lockstep(self, executor, stop) -> None:
+            """The node's loop beside a sim in lock-step, until `stop` is set.
+
+            Such a sim cannot publish the sample after a control instant before it has this node's command for
+            the period that starts there, and the commands of a control period are sent at once (OnlineLoop
+            `ahead`).  So the newest message of each sensor topic, once /clock has reached the next instant, is
+            that instant's sample: it is taken then (keep-last-1 readers), 1 message in `steps` per topic, and
+            its sequence number must be the sample's index (the sim's k-th message on a topic is the sample at
+            k publish periods, the count the per-message pairing of OnlineLoop uses).  An older number means
+            the sample is still on its way: it is waited for (reliable delivery), never taken for the instant's
+            (a lost or late sample cannot pass for the held one).  A newer one means the sim did not wait for this node: an error, publishing
+            stops.  The samples in between are never taken: the commands they would have re-sent are sent
+            already.
+
+            Between two instants the loop sleeps until about two periods before the next one is due, at the
+            pace the sim kept over the last control period, then waits on /clock: a few wakes per control
+            period instead of one per message (a wake cost ~50-100 µs of CPU on a loaded machine,
+            bench/RESULTS.md).  The executor turns every 0.1 s for the node's services."""
+            loop = self.loop
+            clock_waiter = RunWaiter([self._clock_sub], self.context)
+            sensor_waiter = RunWaiter(self._inputs, self.context)
+            demand_waiter = RunWaiter([self._demand_sub], self.context)
+            next_spin, slept_for, paces, last = 0.0, -1, [], None  # last: (wall [s], t [ns]) of an instant
+            try:
+                while not stop.is_set() and self.context.ok():
+                    if self._stopped:  # after an error: only the services
+                        executor.spin_once(timeout_sec=0.0)
+                        stop.wait(_SERVICE_PERIOD)
+                        continue
+                    take_all(self._demand_sub, self._demand_sub.callback)
+                    taken = take_latest(self._clock_sub)
+                    if taken is not None:
+                        self._on_clock(taken[0])
+                    self._flush()
+                    now = time.monotonic()
+                    if now >= next_spin:
+                        executor.spin_once(timeout_sec=0.0)
+                        next_spin = time.monotonic() + _SERVICE_PERIOD
+                    if self._instant is not None:  # /clock is there, the sample is not complete yet
+                        if not self._take_instant():
+                            sensor_waiter.wait(_FLUSH_PERIOD)
+                            continue
+                        if last is not None and self._instant_done > last[1]:
+                            paces = [*paces[-1:], (now - last[0]) / ((self._instant_done - last[1]) / loop.pub_ns)]
+                        last = (now, self._instant_done)
+                    if loop.waiting or loop.start_pending:  # an instant, or the start, waits for its demand
+                        demand_waiter.wait(_FLUSH_PERIOD)
+                        continue
+                    upcoming = loop.next_instant_ns
+                    if paces and slept_for != upcoming and last is not None:
+                        slept_for = upcoming
+                        ahead = (upcoming - last[1]) // loop.pub_ns - 2  # periods to sleep through
+                        nap = min(_LONGEST_SLEEP, min(paces) * ahead - (now - last[0]))
+                        if ahead > 0 and nap > 0.0 and stop.wait(nap):
+                            break
+                        continue
+                    clock_waiter.wait(_FLUSH_PERIOD)
+            finally:
+                for waiter in (clock_waiter, sensor_waiter, demand_waiter):
+                    waiter.destroy()
+
+        def _take_instant(self) -> bool:
+            """Take the control instant's sample (self._instant [ns]) and feed it; False if a sensor topic has
+            not delivered it yet."""
+            t_ns = self._instant
+            index = t_ns // self.loop.pub_ns  # the sample's sequence number on every sensor topic
+            for i, sub in enumerate(self._inputs):
+                taken = take_latest(sub)
+                if taken is not None:
+                    self._held_samples[i] = taken
+                data, info = self._held_samples[i] or (None, {})
+                seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+                if data is None or (isinstance(seq, int) and seq < index):
+                    return False
+                if not isinstance(seq, int) or seq != index:
+                    self._stop_with(f"{sub.topic_name}: message {seq!r} at the control instant t = {t_ns * 1e-9:.4f}"
+                                    f" s, sample {index} expected (a sim in lock-step, one publisher, numbered "
+                                    "messages)")
+                    return True
+            vehicle = cdr.decode_float64(self._held_samples[0][0])
+            if self._arrays:
+                wheel = cdr.decode_float64_array(self._held_samples[1][0])
+                if len(wheel) != self.loop.n_axles:
+                    self._stop_with(f"{MEASURED_WHEEL_SPEEDS_TOPIC} holds {len(wheel)} values, n_axles is "
+                                    f"{self.loop.n_axles}")
+                    return True
+            else:
+                wheel = [cdr.decode_float64(d) for d, _ in self._held_samples[1:]]
+            self._instant, self._instant_done = None, t_ns
+            self._fed(lambda _: self.loop.sample(t_ns, wheel, vehicle), None)
+            return True
+
+        def _stop_with(self, why: str) -> None:
+            self.get_logger().error(f"{why}; publishing stops, the sim's command timeout ramps the torque to zero")
+            self._instant, self._stopped = None, True
+            self._pending.clear()
+
         def _wheel_callback(self, k: int):
             return lambda d: self._fed(lambda v: self.loop.wheel_speed(k, v), cdr.decode_float64(d))
 
@@ -269,10 +388,18 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
                     return
                 self._inputs_matched = True
             sec, nanosec = _CLOCK.unpack_from(data, 4)
-            self._fed(self.loop.clock, sec * 1_000_000_000 + nanosec)
+            t_ns = sec * 1_000_000_000 + nanosec
+            if not self.lockstep or t_ns == 0:
+                self._fed(self.loop.clock, t_ns)
+            elif t_ns > self.loop.next_instant_ns and self.loop.clock_ns >= 0:
+                self._stop_with(f"/clock t = {t_ns * 1e-9:.4f} s is past the control instant "
+                                f"{self.loop.next_instant_ns * 1e-9:.4f} s: the sim did not wait for this node's "
+                                "commands (lockstep needs a sim in lock-step)")
+            elif t_ns % self.loop.ctrl_ns == 0 and t_ns > self.loop.clock_ns:
+                self._instant = t_ns  # a control instant: its sample is taken by _take_instant
 
         def _flush(self) -> None:
-            if not self._pending or not all(pub.get_subscription_count() for pub in self._pubs):
+            if self._stopped or not self._pending or not all(pub.get_subscription_count() for pub in self._pubs):
                 return
             for commands in self._pending:
                 if self._arrays:

@@ -104,3 +104,50 @@ def take_all(sub, handle, limit: int = 10000) -> int:
         handle(taken[0])
         n += 1
     return n
+
+
+class RunWaiter:
+    """A TakeWaiter for the length of a run, for a node's own loop: the handles are held from here to
+    `destroy` (no context managers entered per wait) and the wait set is made once; rcl_wait leaves only the
+    ready entities in it, so each wait clears it and adds the subscriptions again (two rcl calls each)."""
+
+    def __init__(self, subscriptions, context):
+        self._subs = [sub.handle for sub in subscriptions]
+        self._held = ExitStack()
+        for handle in (*self._subs, context.handle):
+            self._held.enter_context(handle)  # the handles must outlive every wait (as in rclpy's executor)
+        self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, context.handle)
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block up to `timeout_s` [s] (the GIL is released); True if a subscription has a message to take."""
+        ws = self._wait_set
+        ws.clear_entities()
+        for handle in self._subs:
+            ws.add_subscription(handle)
+        ws.wait(int(timeout_s * 1e9))
+        return bool(ws.get_ready_entities("subscription"))
+
+    def destroy(self) -> None:
+        self._held.close()
+
+
+def latest_qos():
+    """Keep-last 1, reliable: a reader of which only the newest message counts (/clock for a node that only needs
+    to know how far the sim is, a lock-step node's sensor at its control instant).  It matches the sim's
+    keep-last-1000 writers; a message it replaced unread was not needed."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def take_latest(sub):
+    """(raw CDR, message info) of the newest message `sub` holds (the older ones are taken and dropped), or
+    None if it holds none."""
+    last = None
+    handle = sub.handle
+    with handle:
+        while True:
+            taken = handle.take_message(sub.msg_type, True)
+            if taken is None:
+                return last
+            last = taken

@@ -37,6 +37,7 @@ from . import split_ros_args
 
 _CLOCK = struct.Struct("<iI")
 _SERVICE_PERIOD = 0.1  # [s] wall between the executor's turns for the node's services (sim-time mode)
+_LONGEST_SLEEP = 0.05  # [s] wall: the longest a sim-time driver sleeps between two looks at /clock
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,16 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             node.get_logger().warning(f"--rt-priority {args.rt_priority}: not permitted ({why}); normal scheduling")
     try:
         if node.sim_time:  # /clock off the executor (command_intake.py); the executor only for services
-            from .command_intake import TakeWaiter, take_all
-            waiter = TakeWaiter([node.clock_sub], node.context)
-            next_spin = 0.0
-            while not stop.is_set() and not node.done and rclpy.ok():
-                waiter.wait(0.05)
-                take_all(node.clock_sub, node.on_clock)
-                if time.monotonic() >= next_spin:
-                    executor.spin_once(timeout_sec=0.0)
-                    next_spin = time.monotonic() + _SERVICE_PERIOD
-            waiter.destroy()
+            drive_on_clock(node, executor, stop, max(0, args.lookahead))
         while not stop.is_set() and not node.done and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -116,6 +108,41 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
     print(f"railgrip drive: {sent} commands sent", file=sys.stderr)
     return 0
+
+
+def drive_on_clock(node, executor, stop, lookahead: int) -> None:
+    """The sim-time loop: take the newest /clock, answer it (`node.on_clock`), and wait for the next.
+
+    With a lookahead of 2 or more periods the loop does not wake for every /clock (one wake of a Python
+    thread cost ~50-100 µs of CPU on a loaded machine, bench/RESULTS.md): after answering it sleeps until the
+    sim has used about half of the periods sent ahead, at the pace it kept since the last answer, then takes
+    only the newest /clock (a keep-last-1 reader).  A sim that waited for this driver makes the pace look
+    slower, so the next sleep is shorter; a sim that did not move (at its start, paused, waiting for another
+    node) is waited for on /clock.  The commands are those of the periods, whatever the timing."""
+    import rclpy
+
+    from .command_intake import RunWaiter, take_latest
+
+    waiter = RunWaiter([node.clock_sub], node.context)
+    next_spin = 0.0
+    seen = None  # (wall [s], period) of the last /clock that moved
+    try:
+        while not stop.is_set() and not node.done and rclpy.ok():
+            taken = take_latest(node.clock_sub)
+            moved = taken is not None and node.on_clock(taken[0])
+            now = time.monotonic()
+            if now >= next_spin:
+                executor.spin_once(timeout_sec=0.0)
+                next_spin = time.monotonic() + _SERVICE_PERIOD
+            if moved and (seen is None or node.at > seen[1]):
+                pace = (now - seen[0]) / (node.at - seen[1]) if seen is not None else 0.0  # [s] wall per period
+                seen = (now, node.at)
+                if lookahead >= 2 and pace > 0.0:
+                    if not stop.wait(min(_LONGEST_SLEEP, pace * lookahead / 2)):
+                        continue
+            waiter.wait(0.05)
+    finally:
+        waiter.destroy()
 
 
 def demand_topics(scenario, given: list[str]) -> list[str]:
@@ -154,8 +181,8 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, Float64MultiArray
 
-    from .command_intake import taken_by_caller
-    from .conversions import COMMAND_QOS, STATE_QOS
+    from .command_intake import latest_qos, taken_by_caller
+    from .conversions import COMMAND_QOS
 
     class _Driver(Node):
         def __init__(self):
@@ -175,9 +202,11 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
             self.sent = 0
             self.done = False
             self._next = 0  # index of the next period to send a command for (sim-time mode)
-            if self.sim_time:  # taken by main's own loop, one rcl take per /clock (command_intake.py)
-                self.clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self.on_clock, STATE_QOS, raw=True,
-                                                          callback_group=taken_by_caller())
+            self.at = -1  # the period that starts at the newest /clock answered (sim-time mode)
+            self._matched = False  # every publisher has had its reader (from then on it is not asked again)
+            if self.sim_time:  # taken by main's own loop, only the newest /clock (command_intake.py)
+                self.clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self.on_clock, latest_qos(),
+                                                          raw=True, callback_group=taken_by_caller())
             else:
                 self._start = None
                 self.create_timer(self.period, self._on_timer)
@@ -202,17 +231,24 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
             if t_ns >= self.end_ns:
                 self.done = True
 
-        def on_clock(self, data: bytes) -> None:
+        def on_clock(self, data: bytes) -> bool:
+            """Answer one /clock (raw CDR): the commands of the periods up to `lookahead` after it not sent yet;
+            True if it was answered (all publishers matched)."""
             # A demand sent before its reader (the sim, or an anti-slip node between) matched would be lost, and a
             # sim in lock-step would wait for it forever; a waiting sim re-sends /clock, so answer it then.
-            if not all(pub.get_subscription_count() for pub in self.pubs):
-                return
+            if not self._matched:
+                if not all(pub.get_subscription_count() for pub in self.pubs):
+                    return False
+                self._matched = True
             sec, nanosec = _CLOCK.unpack_from(data, 4)
             k = round((sec + nanosec * 1e-9) / self.period)  # the period that starts at this /clock
-            self._next = max(self._next, k)  # a late joiner starts at the present
+            if self.at < 0:  # a late joiner starts at the present; after that no period is left out, also
+                self._next = max(self._next, k)  # when the sim got past this driver (a node between them)
+            self.at = max(self.at, k)
             while self._next <= k + lookahead and not self.done:  # periods already answered are not resent
                 self.command(int(round(self._next * self.period * 1e9)), self._next)
                 self._next += 1
+            return True
 
         def _on_timer(self) -> None:
             now = time.monotonic_ns()

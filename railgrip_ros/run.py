@@ -88,7 +88,8 @@ def antislip_command(scenario: Scenario, scenario_file: str, log: list[str], arr
     return _railgrip("antislip", "--params", scenario_file, "--vehicle", scenario.parameters_file,
                      "--ros-args", "-p", f"n_axles:={n_axles}", "-p", f"wheel_radius:={radius!r}",
                      "-p", f"publish_rate:={float(scenario.publish_rate)!r}", "-p", "demand_per_period:=true",
-                     "-p", "publish_every_sample:=true", "-p", f"array_topics:={str(arrays).lower()}", *log[1:])
+                     "-p", "publish_every_sample:=true", "-p", "lockstep:=true",
+                     "-p", f"array_topics:={str(arrays).lower()}", *log[1:])
 
 
 def _railgrip(*args: str) -> list[str]:

@@ -22,7 +22,15 @@ the control period) the controller is asked, exactly as in the batch loop (railg
 
 What to publish comes out of `pop_commands()`: the new commands at each control instant, and with
 `every_sample` the held commands at every sample too (a sim in lockstep takes one command per publish period),
-plus the initial commands at /clock 0.  A ControllerError stops the controller: nothing is published after it.
+plus the initial commands at /clock 0.  With `ahead` a control instant gives one command per publish period of
+the control period it starts at once (the same values `every_sample` sends sample by sample: the held command
+does not change between instants), and /clock 0 the initial command for every period up to the first instant;
+`stop_time` [s] > 0: no command for a period that starts at or after it.  A ControllerError stops the
+controller: nothing is published after it.
+
+`sample(t, wheel, vehicle)` feeds one complete sample whose values the caller has paired itself (the antislip
+node in lock-step takes only the control instants' samples, checked by their sequence numbers); the samples in
+between only ever re-send the held commands, which `ahead` has sent already.
 """
 
 from __future__ import annotations
@@ -38,12 +46,15 @@ from .loop import checked_command, control_steps
 
 class OnlineLoop:
     def __init__(self, controller: Controller, n_axles: int, wheel_radius: Sequence[float], publish_rate: float, *,
-                 demand_per_period: bool = False, every_sample: bool = False, initial_command: float = 0.0):
+                 demand_per_period: bool = False, every_sample: bool = False, initial_command: float = 0.0,
+                 ahead: bool = False, stop_time: float = 0.0):
         self.controller, self.n_axles = controller, int(n_axles)
         self.wheel_radius = tuple(float(r) for r in wheel_radius)
         self.pub_ns = rate_to_period_ns(publish_rate, "publish_rate")
         self.ctrl_ns = control_steps(controller.rate, publish_rate) * self.pub_ns
-        self.demand_per_period, self.every_sample = demand_per_period, every_sample
+        self.demand_per_period, self.every_sample, self.ahead = demand_per_period, every_sample, ahead
+        self.steps = self.ctrl_ns // self.pub_ns  #: publish periods per control period
+        self.stop_ns = int(round(float(stop_time) * 1e9))
         self.name = controller.name or type(controller).__name__
         self.held = (float(initial_command),) * self.n_axles
         self.error: ControllerError | None = None
@@ -71,6 +82,20 @@ class OnlineLoop:
             self._clock.append(t_ns)
             self._drain()
 
+    def sample(self, t_ns: int, wheel: Sequence[float], vehicle: float) -> None:
+        """One complete sample at sim time t_ns [ns] (> 0): each axle's wheel speed [rad/s], the vehicle speed
+        reference [m/s]; a time not after the latest is ignored, as a repeated /clock is."""
+        if t_ns <= self._last_clock:
+            return
+        self._last_clock = t_ns
+        self._pending.append((t_ns, tuple(float(w) for w in wheel), float(vehicle)))
+        self._drain()
+
+    @property
+    def next_instant_ns(self) -> int:
+        """The next control instant after the latest sample or /clock [ns]."""
+        return (max(self._last_clock, 0) // self.ctrl_ns + 1) * self.ctrl_ns
+
     def wheel_speed(self, axle: int, value: float) -> None:
         self._wheel[axle].append(float(value))
         self._drain()
@@ -90,6 +115,11 @@ class OnlineLoop:
     def clock_ns(self) -> int:
         """The latest /clock taken [ns]; -1 before the first."""
         return self._last_clock
+
+    @property
+    def start_pending(self) -> bool:
+        """/clock 0 came and its initial commands wait for the first demand (`demand_per_period`)."""
+        return self._start_pending
 
     @property
     def waiting(self) -> int:
@@ -118,7 +148,7 @@ class OnlineLoop:
                     return  # wait for the period's demand
                 self._control(t_ns, wheel, vehicle, demand)
             self._pending.popleft()
-            if self.every_sample or t_ns % self.ctrl_ns == 0:
+            if (self.every_sample and not self.ahead) or t_ns % self.ctrl_ns == 0:
                 self._emit(t_ns)
 
     def _demand_for(self, t_ns: int) -> float | None:
@@ -140,5 +170,13 @@ class OnlineLoop:
             self.held = new
 
     def _emit(self, t_ns: int) -> None:
-        if self.error is None:
+        if self.error is not None:
+            return
+        if not self.ahead:
             self._out.append((t_ns, self.held))
+            return
+        for i in range(self.steps):  # every publish period up to the next control instant
+            t = t_ns + i * self.pub_ns
+            if self.stop_ns and t >= self.stop_ns:
+                break
+            self._out.append((t, self.held))
