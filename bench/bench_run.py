@@ -5,10 +5,12 @@ alternating with this one (OLD, NEW, OLD, NEW ...) so a change of the machine's 
 
     python bench/bench_run.py [--axles 1 4 16] [--rates 500 1000] [--seconds 2 6] [--fast] [--controller]
                               [--burners 2] [--tree OLD] [--rounds 1] [--modes per_axle arrays]
+                              [--tree-modes per_axle arrays] [--threads]
 
 --modes: `per_axle` is `railgrip run` as it is by default (a Float64 per axle and output, a command per axle);
 `arrays` is `railgrip run --arrays` (the all-axle arrays only, one `commands` array per period).  This tree runs
-every mode given, OLD only `per_axle`, one after the other for each configuration.
+every mode given, OLD those of --tree-modes (default `per_axle`), each OLD run right before this tree's run in
+the same mode.  --threads splits the driver's and the anti-slip node's CPU by thread (main, Fast DDS's).
 
 With two --seconds (S1 < S2) each configuration runs at both and the CPU per period is the marginal one,
 (CPU(S2) - CPU(S1)) / (periods(S2) - periods(S1)): start-up (imports, DDS discovery, numba's cache) drops
@@ -92,6 +94,24 @@ def _cpu(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / _TICK
 
 
+def _thread_cpu(pid: int) -> list[tuple[int, str, float]]:
+    """(tid, kind, CPU [s]) of each thread of `pid`: kind `dds` for Fast DDS's threads (named dds.*), else `other`."""
+    out = []
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for t in tids:
+        try:
+            stat = Path(f"/proc/{pid}/task/{t}/stat").read_text()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1:stat.rindex(")")]
+        fields = stat.rsplit(")", 1)[1].split()
+        out.append((int(t), "dds" if name.startswith("dds.") else "other", (int(fields[11]) + int(fields[12])) / _TICK))
+    return out
+
+
 def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, arrays: bool = False) -> dict:
     """One `railgrip run` of `tree`'s code (`arrays`: with --arrays): CPU [s] per role, wall [s], the printed
     real-time factor."""
@@ -104,6 +124,7 @@ def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, array
     start = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=tree, env=run_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     seen: dict[int, tuple[str, float]] = {}
+    threads: dict[tuple[int, int], tuple[str, float]] = {}  # (pid, tid) -> (role/main or role/dds, CPU [s])
     while proc.poll() is None:
         for pid in _descendants(proc.pid):
             if pid not in seen or seen[pid][0]:
@@ -115,10 +136,15 @@ def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, array
                 cpu = _cpu(pid)
                 if role and cpu is not None:
                     seen[pid] = (role, cpu)
+                    if role in ("drive", "antislip"):
+                        for tid, name, tcpu in _thread_cpu(pid):
+                            threads[(pid, tid)] = (f"{role}/{'main' if tid == pid else name}", tcpu)
         time.sleep(0.1)
     wall = time.monotonic() - start
     text = proc.stdout.read()
     cpu = {role: sum(c for r, c in seen.values() if r == role) for role in ROLES}
+    for key, c in threads.values():
+        cpu[key] = cpu.get(key, 0.0) + c
     m = re.search(r"real-time factor over the run: ([0-9.]+)", text)
     late = re.search(r"late ticks: (\d+) of (\d+)", text)
     return {"cpu": cpu, "wall": wall, "rtf": float(m.group(1)) if m else None, "diag": last_diagnostics(out),
@@ -160,11 +186,20 @@ def main() -> int:
     parser.add_argument("--tree", type=Path, help="another source tree, run alternately as the baseline")
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--modes", nargs="+", choices=("per_axle", "arrays"), default=["per_axle"],
-                        help="this tree's topic modes (OLD runs per_axle only)")
+                        help="this tree's topic modes (OLD runs per_axle only, unless --tree-modes)")
+    parser.add_argument("--tree-modes", nargs="+", choices=("per_axle", "arrays"), default=["per_axle"],
+                        help="OLD's topic modes (arrays: an OLD with `railgrip run --arrays`)")
+    parser.add_argument("--threads", action="store_true",
+                        help="also split the driver's and the anti-slip node's CPU per period by thread: the main "
+                             "thread (its Python, its waits' wake-ups, publishing) and Fast DDS's threads (dds.*: "
+                             "receiving, acknowledging)")
     args = parser.parse_args()
     env = ros_env()
-    trees = ([("old", args.tree.resolve(), "per_axle")] if args.tree else []) + \
-        [("new", REPO, mode) for mode in args.modes]
+    # pairs: OLD and this tree in the same mode one after the other
+    trees = [pair for mode in args.modes for pair in
+             ([("old", args.tree.resolve(), mode)] if args.tree and mode in args.tree_modes else []) +
+             [("new", REPO, mode)]]
+    trees += [("old", args.tree.resolve(), mode) for mode in args.tree_modes if args.tree and mode not in args.modes]
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.burners)]
     try:
         with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
@@ -186,13 +221,17 @@ def main() -> int:
                             r = runs[-1]
                             cpu0 = runs[0]["cpu"] if len(runs) == 2 else {k: 0.0 for k in ROLES}
                             periods = (spans[-1] - (spans[0] if len(runs) == 2 else 0.0)) * rate
-                            per = {k: (v - cpu0[k]) / periods * 1e3 for k, v in r["cpu"].items()}
+                            per = {k: (v - cpu0.get(k, 0.0)) / periods * 1e3 for k, v in r["cpu"].items()}
+                            split = {k: per.pop(k) for k in list(per) if "/" in k}
                             late = f"{r['late'][0] / r['late'][1] * 100:.2f}" if r["late"] else "-"
                             rtf = f"{r['rtf']:.4f}" if r["rtf"] is not None else "-"
                             print(f"{label:4} {mode:8} {n:5d} {rate:6g} {per['sim']:7.3f} {per['bag']:7.3f} "
                                   f"{per['drive']:7.3f} {per['antislip']:8.3f} {sum(per.values()):7.3f} "
                                   f"{rtf:>7} {late:>7} {r['wall']:7.1f} {r['exit']:4d} | {stage_text(r['diag'])}",
                                   flush=True)
+                            if args.threads:
+                                print("     by thread [ms per period]: " + "  ".join(
+                                    f"{k} {v:.3f}" for k, v in sorted(split.items())), flush=True)
                             if r["exit"] not in (0, 1):
                                 print(r["text"][-2000:])
     finally:

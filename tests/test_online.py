@@ -142,3 +142,39 @@ def test_online_stops_after_a_controller_error():
 def test_online_checks_the_rate_against_the_publish_rate():
     with pytest.raises(ParameterError, match="controller.rate"):
         OnlineLoop(controller_from_mapping({"type": "slip_speed", "rate": 300.0}), 1, (0.42,), 1000.0)
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda d: d["type"])
+def test_online_ahead_gives_every_samples_commands_from_the_instants_samples_alone(doc):
+    """`ahead` with `sample` (the antislip node beside a lock-step sim): fed only the control instants' samples,
+    it sends, at each instant, the command of every period up to the next one: period for period the floats
+    that `every_sample` sends fed every message, and the batch loop's; `stop_time` drops those of periods
+    that start at or after it."""
+    run = batch(doc)
+    demand = profile_demand(DEMAND, 1e-3)
+    every = OnlineLoop(controller_from_mapping(doc), 1, (P.wheel_radius,), 1000.0, demand_per_period=True,
+                       every_sample=True)
+    reference = feed(every, messages(run, demand))[:-1]  # the last sample's answer is beyond the run
+    n = len(run.samples)
+    stop = 7.995  # not a control instant: the last instant's batch is cut short
+    ahead = OnlineLoop(controller_from_mapping(doc), 1, (P.wheel_radius,), 1000.0, demand_per_period=True,
+                       ahead=True, stop_time=stop)
+    ahead.clock(0)
+    assert ahead.start_pending and ahead.pop_commands() == []  # the initial commands wait for period 0's demand
+    ahead.demand(demand(0.0))
+    sent, s = ahead.pop_commands(), run.samples
+    for k in range(n):
+        t_ns = int(s.time_ns[k])
+        ahead.demand(demand(t_ns * 1e-9))  # the driver's demand for the period starting at this sample
+        sent += ahead.pop_commands()
+        if t_ns % ahead.ctrl_ns == 0:
+            assert ahead.next_instant_ns == t_ns
+            ahead.sample(t_ns, (float(s.measured_wheel_speed[k, 0]),), float(s.measured_vehicle_speed[k]))
+            sent += ahead.pop_commands()
+    ahead.sample(int(s.time_ns[-1]), (0.0,), 0.0)  # a repeated time is ignored
+    assert ahead.pop_commands() == []
+    kept = [(t, c) for t, c in reference if t < round(stop * 1e9)]
+    assert [t for t, _ in sent] == [t for t, _ in kept]
+    np.testing.assert_array_equal(np.array([c for _, c in sent]), np.array([c for _, c in kept]))
+    np.testing.assert_array_equal(np.array([c for _, c in sent]), run.samples.demand[:len(sent)])
+    assert ahead.calls == every.calls == len(run.control_times) + 1  # + the instant at the end of the run
