@@ -11,9 +11,12 @@ With `array_topics` (a vehicle sim with `array_topics`) it takes every axle's to
 array per period instead of N `axle_<k>/torque_cmd`: 4 input topics and 1 output whatever N is.
 
 --params FILE: YAML with the controller's parameters, at the top level or under `controller:` (a scenario file
-works: then its vehicle's axle count and its parameter file's r and J are used), and optionally the node's `n_axles`, `wheel_radius` [m], `publish_rate` [Hz], `demand_per_period`,
-`publish_every_sample`.  --vehicle FILE: a railgrip parameter file (config/emu_bo2222bo.yaml) for the wheel
-radius and the observer's inertia.  ROS parameters of the same names (`--ros-args -p n_axles:=4`) win.
+works: then its vehicle's axle count, its parameter file's r and J and its duration as `stop_time` are used), and
+optionally the node's settings (SETTINGS: `n_axles`, `wheel_radius` [m], `publish_rate` [Hz], ...).
+--vehicle FILE: a railgrip parameter file (config/emu_bo2222bo.yaml) for the wheel radius and the observer's
+inertia.  ROS parameters of the same names (`--ros-args -p n_axles:=4`) win.
+`lockstep` (railgrip run) changes how the inputs are taken and when commands go out, not what they are
+(`run_lockstep`).
 """
 
 from __future__ import annotations

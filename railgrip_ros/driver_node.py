@@ -12,7 +12,9 @@ Two clocks:
   command, so the driver is timed by the simulator and a lock-stepped sim (`railgrip run --fast`) never runs
   ahead of it.  /clock times already answered (a sim re-sends /clock while it waits) are not answered twice.
   `--lookahead N` keeps N periods of commands ahead of /clock, for a sim in lockstep (which queues commands,
-  one per period): N + 1 periods per DDS round trip instead of one.
+  one per period): N + 1 periods per DDS round trip instead of one.  With N >= 2 the driver takes only the
+  newest /clock, about every N/2 periods at the sim's pace (`drive_on_clock`), and tops the commands up to N
+  ahead: it wakes ~2/N times per period instead of once.
 
 The command sent at t is the profile's mean over the coming publish period [t, t + P] [N·m]: the sim holds it
 over exactly that period, so each period gets the scenario's impulse and the recorded `applied_torque` (stamped
