@@ -278,9 +278,9 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
             its sequence number must be the sample's index (the sim's k-th message on a topic is the sample at
             k publish periods, the count the per-message pairing of OnlineLoop uses).  An older number means
             the sample is still on its way: it is waited for (reliable delivery), never taken for the instant's
-            (a lost or late sample cannot pass for the held one).  A newer one means the sim did not wait for this node: an error, publishing
-            stops.  The samples in between are never taken: the commands they would have re-sent are sent
-            already.
+            (a lost or late sample cannot pass for the held one).  A newer one means the sim did not wait for
+            this node: an error, publishing stops.  The samples in between are never taken: the commands they
+            would have re-sent are sent already.
 
             Between two instants the loop sleeps until about two periods before the next one is due, at the
             pace the sim kept over the last control period, then waits on /clock: a few wakes per control
