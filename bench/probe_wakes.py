@@ -1,0 +1,118 @@
+"""What one message of a 1 kHz topic costs a subscriber process, by how the subscriber takes it.  Not a test:
+prints figures.
+
+    python bench/probe_wakes.py [--seconds 6] [MODE ...]
+
+A publisher process sends a Float64 at 1 kHz (STATE_QOS, as the sim's topics); a subscriber process in MODE
+runs for --seconds and prints its CPU (user + system of the whole process: its main thread and Fast DDS's
+threads) and its main thread's, per message published:
+* `wait`: a wait set woken for every message, then a take (railgrip's TakeWaiter + take_all);
+* `sleep10`: sleeps 10 ms, then takes what has come (~10 messages);
+* `latest`: a keep-last-1 reader, sleeps 10 ms, takes the newest message only;
+* `idle`: subscribed, never taken (what DDS's threads cost alone: receiving, acknowledging).
+The modes run one after the other, each with a publisher of its own, in the order given (repeat them to
+interleave)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+MODES = ("wait", "sleep10", "latest", "idle")
+
+
+def publisher(seconds: float) -> None:
+    from std_msgs.msg import Float64
+
+    from railgrip_core.bagio import cdr
+    from railgrip_ros.conversions import STATE_QOS
+
+    node = _node("probe_wakes_pub")
+    pub = node.create_publisher(Float64, "probe_wakes", STATE_QOS)
+    data = cdr.encode_float64(1.0)
+    t = time.monotonic()
+    end = t + seconds
+    while t < end:
+        t += 1e-3
+        delay = t - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        pub.publish(data)
+
+
+def subscriber(mode: str, seconds: float) -> None:
+    from std_msgs.msg import Float64
+
+    from railgrip_ros.command_intake import TakeWaiter, latest_qos, take_all, take_latest, taken_by_caller
+    from railgrip_ros.conversions import STATE_QOS
+
+    node = _node("probe_wakes_sub")
+    sub = node.create_subscription(Float64, "probe_wakes", lambda d: None, latest_qos() if mode == "latest" else
+                                   STATE_QOS, raw=True, callback_group=taken_by_caller())
+    while sub.get_publisher_count() == 0:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    waiter = TakeWaiter([sub], node.context)
+    take_all(sub, lambda d: None)
+    c0, th0, t0 = sum(os.times()[:2]), time.thread_time(), time.monotonic()
+    taken = 0
+    while time.monotonic() < t0 + seconds:
+        if mode == "wait":
+            waiter.wait(0.05)
+            taken += take_all(sub, lambda d: None)
+        elif mode == "sleep10":
+            time.sleep(0.01)
+            taken += take_all(sub, lambda d: None)
+        elif mode == "latest":
+            time.sleep(0.01)
+            taken += take_latest(sub) is not None
+        else:
+            time.sleep(0.1)
+    published = (time.monotonic() - t0) * 1e3
+    print(f"{mode:8} process {(sum(os.times()[:2]) - c0) / published * 1e6:6.1f} us, main thread "
+          f"{(time.thread_time() - th0) / published * 1e6:6.1f} us per message published; {taken} taken")
+
+
+def _node(name: str):
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    return Node(name)
+
+
+def main() -> int:
+    args = sys.argv[1:]
+    if args and args[0] in ("--publisher", "--subscriber"):
+        (publisher(float(args[1])) if args[0] == "--publisher" else subscriber(args[1], float(args[2])))
+        return 0
+    seconds = 6.0
+    if args[:1] == ["--seconds"]:
+        seconds, args = float(args[1]), args[2:]
+    modes = args or list(MODES)
+    bad = [m for m in modes if m not in MODES]
+    if bad:
+        print(f"probe_wakes: unknown mode {bad[0]!r} (known: {', '.join(MODES)})", file=sys.stderr)
+        return 2
+    from domain import ros_env
+
+    env = ros_env()
+    print(f"1 kHz Float64 from another process, {seconds:g} s per mode; load {os.getloadavg()[0]:.1f}")
+    for mode in modes:
+        pub = subprocess.Popen([sys.executable, __file__, "--publisher", str(seconds + 4)], env=env)
+        sub = subprocess.run([sys.executable, __file__, "--subscriber", mode, str(seconds)], env=env,
+                             capture_output=True, text=True)
+        print(sub.stdout.strip() or sub.stderr.strip()[-500:], flush=True)
+        pub.kill()
+        pub.wait()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
