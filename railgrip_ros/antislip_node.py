@@ -398,7 +398,7 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
                 self._stop_with(f"/clock t = {t_ns * 1e-9:.4f} s is past the control instant "
                                 f"{self.loop.next_instant_ns * 1e-9:.4f} s: the sim did not wait for this node's "
                                 "commands (lockstep needs a sim in lock-step)")
-            elif t_ns % self.loop.ctrl_ns == 0 and t_ns > self.loop.clock_ns:
+            elif t_ns % self.loop.ctrl_ns == 0 and t_ns > self.loop.clock_ns >= 0:  # (a sim starts at /clock 0)
                 self._instant = t_ns  # a control instant: its sample is taken by _take_instant
 
         def _flush(self) -> None:

@@ -197,3 +197,51 @@ def test_several_axles_use_the_axle_topics(ros_node, ros_env):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_lockstep_stops_when_the_sim_does_not_wait(ros_node, ros_env, reference):
+    """`lockstep` takes a control instant's sample as the newest message of each sensor topic, which only a sim
+    in lock-step guarantees.  A fake sim that has run 25 periods on, without waiting for the commands of the
+    second control period, when its /clock reaches the instant at 10 ms must stop the node (one error line, no
+    command after it): the sensors' sequence numbers (25, not 10) say that the newest sample is not the
+    instant's, so it is never read as if the sim had waited."""
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+
+    from railgrip_ros.antislip_node import AntislipNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context, args=["node", "--ros-args", "-r", "__ns:=/as4"])
+    node = AntislipNode(controller_from_mapping(DOC), {"wheel_radius": P.wheel_radius, "demand_per_period": True,
+                                                       "lockstep": True}, loop_takes_inputs=True, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stop = threading.Event()
+    loop_thread = threading.Thread(target=node.run_lockstep, args=(executor, stop), daemon=True)
+    loop_thread.start()
+    try:
+        fake = FakeSim(ros_node, "as4")
+        fake.wait_connected()
+        demand = profile_demand(DEMAND, 1e-3)
+        fake.pubs["traction_demand"].publish(cdr.encode_float64(demand(0.0)))
+        fake.clock.publish(cdr.encode_clock(0))
+        wait_for(lambda: len(fake.commands()) >= 10, "the initial commands of periods 0 ... 9")
+        assert node.published == 10  # one per period of the first control period, at once
+        s = reference.samples
+        for k in range(25):  # the samples at 1 ... 25 ms, without waiting for the commands of periods 10 ... 19
+            t_ns = int(s.time_ns[k])
+            fake.pubs["traction_demand"].publish(cdr.encode_float64(demand(t_ns * 1e-9)))
+            fake.pubs["sensors/wheel_speed"].publish(cdr.encode_float64(float(s.measured_wheel_speed[k, 0])))
+            fake.pubs["sensors/vehicle_speed"].publish(cdr.encode_float64(float(s.measured_vehicle_speed[k])))
+        for pub in fake.pubs.values():  # all in the node's readers (reliable: acknowledged on arrival)
+            assert pub.wait_for_all_acked(Duration(seconds=30.0))
+        fake.clock.publish(cdr.encode_clock(10_000_000))
+        wait_for(lambda: node._stopped, "the node to stop on a sim that did not wait")
+        assert node.published == 10 and node.loop.calls == 0
+    finally:
+        stop.set()
+        loop_thread.join(5.0)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
