@@ -47,6 +47,7 @@ _FRAME = struct.Struct("<IHq")
 _CONTROL = 0xFFFF
 _PERIOD = 0xFFFE
 _COUNT = struct.Struct("<H")
+_LOG_TIME, _LOG_TIME_AT = struct.Struct("<q"), 6  # a frame's log time and where it is in the frame
 _PIPE_SIZE = 1 << 20  # [B] asked of the kernel (F_SETPIPE_SZ; capped by /proc/sys/fs/pipe-max-size)
 
 
@@ -92,20 +93,55 @@ class RemoteBagWriter:
             self._backlog += data
             self._send()
 
-    def write_period(self, log_time_ns: int, channels, payloads) -> None:
+    def write_period(self, log_time_ns: int, channels, payloads, send: bool = True) -> None:
         """Several messages at one log time [ns] in one write: `channels[i]` (from `channel()`) gets
-        `payloads[i]`, in that order."""
+        `payloads[i]`, in that order.  `send` False: keep them in the backlog for the next write or `flush`
+        (one pipe write, one wake-up of the child, fewer: a loop that writes again within its tick)."""
         n = len(payloads)
-        head = self._heads.get(n)
-        if head is None:
-            head = self._heads[n] = struct.Struct(f"<IHqH{n}H{n}I")
+        head = self._head(n)
         body = GAP.join([b"", *payloads])
         frame = head.pack(head.size - _FRAME.size + len(body), _PERIOD, log_time_ns, n, *channels,
                           *map(len, payloads))
         with self._lock:
             self._backlog += frame
             self._backlog += body
+            if send:
+                self._send()
+
+    def flush(self) -> None:
+        """Hand the pipe what the backlog holds (never blocks)."""
+        with self._lock:
+            if self._backlog:
+                self._send()
+
+    def period_frame(self, channels, sizes) -> tuple[bytearray, list[int]]:
+        """The frame `write_period` makes of payloads of these `sizes` [B] for `channels`, every payload zero
+        and log time 0, and the offset of each payload in it: a caller that builds its messages in that frame
+        (recording.PeriodEncoder) hands it over with `write_frame`."""
+        n = len(sizes)
+        head = self._head(n)
+        body = sum(len(GAP) + size for size in sizes)
+        frame = bytearray(head.pack(head.size - _FRAME.size + body, _PERIOD, 0, n, *channels, *sizes))
+        offsets = []
+        for size in sizes:
+            offsets.append(len(frame) + len(GAP))
+            frame += bytes(len(GAP) + size)
+        return frame, offsets
+
+    def write_frame(self, frame, log_time_ns: int) -> None:
+        """A frame of `period_frame` (its payloads filled in) at log time [ns]: the bytes of `write_period`
+        with the same payloads, in one copy."""
+        _LOG_TIME.pack_into(frame, _LOG_TIME_AT, log_time_ns)
+        with self._lock:
+            self._backlog += frame
             self._send()
+
+    def _head(self, n: int) -> struct.Struct:
+        """The head of a period frame of n messages."""
+        head = self._heads.get(n)
+        if head is None:
+            head = self._heads[n] = struct.Struct(f"<IHqH{n}H{n}I")
+        return head
 
     def add_metadata(self, name: str, data) -> None:
         """A Metadata record, written by the child in stream order (a bad record is said on its stderr)."""

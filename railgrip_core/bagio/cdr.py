@@ -33,7 +33,7 @@ _PRIMITIVES: dict[str, tuple[str, int]] = {
     "int64": ("q", 8), "uint64": ("Q", 8), "float32": ("f", 4), "float64": ("d", 8),
 }
 _FLOAT64_LE = struct.Struct("<d")
-_TIME_LE = struct.Struct("<iI")
+_TIME_LE = TIME_LE = struct.Struct("<iI")  # builtin_interfaces/Time (sec, nanosec)
 # rclpy pads the end of a message up to 8 bytes; more slack than that is not padding but a wrong type.
 _MAX_TRAILING = 7
 

@@ -107,6 +107,82 @@ class PeriodLayout:
                 writer.write(topic, int(t_ns), data)
 
 
+# where a row's values start in its message [B]: after the CDR header; an array's after its empty layout and count
+# (and, for doubles, 4 bytes of padding: cdr._array_head)
+_VALUE_AT = {FLOAT64: 4, UINT8: 4, FLOAT64_ARRAY: 20, UINT8_ARRAY: 16}
+_VALUE_DTYPE = {FLOAT64: np.dtype("<f8"), UINT8: np.dtype(np.uint8), FLOAT64_ARRAY: np.dtype("<f8"),
+                UINT8_ARRAY: np.dtype(np.uint8)}
+_JOINT_FIELDS = ("wheel_angle", "wheel_speed", "applied_torque")  # position, velocity, effort of `joint_states`
+
+
+class PeriodEncoder:
+    """A layout's messages of one period built in place: `encode(samples, i)` gives the bytes of
+    `PeriodLayout.payloads(samples, i)`, the same bits, from one buffer (`frame`) in which only the values and
+    the stamps are written per period, one numpy assignment per samples field (the axles of a field at once).
+
+    `frame`, `offsets`: a buffer with room for every message and where each one starts (the bag writer's period
+    frame, `bag_process.RemoteBagWriter.period_frame`, so the frame goes to the bag as it is); None: the
+    messages back to back.  Built from a first block (`samples`, period 0) for its sizes and constant bytes
+    (headers, joint names, array lengths), so a block of another axle count needs its own encoder.  The values
+    are copied as they are (a `slipped` is 0 or 1 by construction: no range check)."""
+
+    def __init__(self, layout: PeriodLayout, samples, frame: bytearray | None = None, offsets=None):
+        template = layout.payloads(samples, 0)  # the constant bytes, and each message's size
+        if frame is None:
+            frame = bytearray(b"".join(template))
+            offsets = np.cumsum([0] + [len(p) for p in template[:-1]]).tolist()
+        if len(offsets) != len(template):
+            raise ValueError(f"`offsets` must give {len(template)} messages, got {len(offsets)}")
+        for data, at in zip(template, offsets):
+            frame[at:at + len(data)] = data
+        self.frame = frame
+        self._spans = [(at, at + len(data)) for data, at in zip(template, offsets)]
+        view = memoryview(frame)
+        self._slices = [view[a:b] for a, b in self._spans]
+        self._plan = self._assignments(layout, samples, offsets)
+        self._stamps = [offsets[-1] + 4] + ([offsets[-2] + 4] if layout.joints else [])  # /clock, joint_states
+
+    def _assignments(self, layout: PeriodLayout, samples, offsets) -> list[tuple[np.ndarray, str, int | None]]:
+        """(view into the frame, samples field, axle or None): `view[...] = field[i]` (or `field[i, axle]`) per
+        period.  The rows of one field on every axle (the per-axle topics) are one strided view when their
+        messages lie evenly apart, as `topics.vehicle_outputs` lays them out."""
+        n_axles = layout.n_axles
+        plan, per_axle = [], {}
+        for (_, kind, field, axle), at in zip(layout.rows, offsets):
+            at += _VALUE_AT[kind]
+            dtype = _VALUE_DTYPE[kind]
+            if axle == ALL_AXLES:
+                plan.append((np.ndarray((n_axles,), dtype, self.frame, at), field, None))
+            elif axle < 0:
+                plan.append((np.ndarray((), dtype, self.frame, at), field, None))
+            else:
+                per_axle.setdefault((field, kind), []).append((axle, at))
+        for (field, kind), where in per_axle.items():
+            dtype = _VALUE_DTYPE[kind]
+            axles, ats = zip(*sorted(where))
+            steps = set(np.diff(ats).tolist())
+            if axles == tuple(range(n_axles)) and len(steps) <= 1:
+                stride = steps.pop() if steps else dtype.itemsize
+                plan.append((np.ndarray((n_axles,), dtype, self.frame, ats[0], (stride,)), field, None))
+            else:
+                plan += [(np.ndarray((), dtype, self.frame, at), field, axle) for axle, at in where]
+        if layout.joints:
+            _, value_offsets = cdr.joint_state_layout(tuple(joint_names(n_axles)), (n_axles,) * 3)
+            for field, at in zip(_JOINT_FIELDS, value_offsets):
+                plan.append((np.ndarray((n_axles,), np.dtype("<f8"), self.frame, offsets[-2] + at), field, None))
+        return plan
+
+    def encode(self, samples, i: int = 0) -> list[bytes]:
+        """The serialized (CDR) messages of period `i`, in the order of the layout's `topics` (and `frame`
+        holds them)."""
+        for view, field, axle in self._plan:
+            view[...] = getattr(samples, field)[i] if axle is None else getattr(samples, field)[i, axle]
+        stamp = cdr.time_fields(int(samples.time_ns[i]))
+        for at in self._stamps:
+            cdr.TIME_LE.pack_into(self.frame, at, *stamp)
+        return [bytes(m) for m in self._slices]
+
+
 @lru_cache(maxsize=64)
 def single_axle_layout(namespace: str = "/") -> PeriodLayout:
     """The single-axle layout: the state topics of STATE_TOPICS (fields of `solver.Samples`), then /clock."""
