@@ -23,7 +23,7 @@ topics) take their inputs the same way: `taken_by_caller()` as their subscriptio
 from __future__ import annotations
 
 import threading
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
@@ -61,25 +61,47 @@ class TakeWaiter:
         self._context = context
         self._guard = GuardCondition(None, None, context)  # not a node's: no executor waits on it
         self._wait_set = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, context.handle)
+        self._handles = [sub.handle for sub in self._subs]
+        self._held = False  # inside `holding`
 
     def wake(self) -> None:
         """End a wait now (a pause, a resume or a stop)."""
         self._guard.trigger()
 
+    @contextmanager
+    def holding(self):
+        """Hold the handles `wait` needs (as rclpy's executor does per wait) for as long as this lasts, so that
+        a wait costs only the wait: the caller's loop, which ends before the node's entities are destroyed."""
+        with ExitStack() as held:
+            self._enter(held)
+            self._held = True
+            try:
+                yield self
+            finally:
+                self._held = False
+
+    def _enter(self, held: ExitStack) -> None:
+        for sub in self._subs:
+            held.enter_context(sub.handle)
+        held.enter_context(self._guard.handle)
+        held.enter_context(self._context.handle)
+
     def wait(self, timeout_s: float) -> bool:
         """Block up to `timeout_s` [s]; True if a subscription has a message to take."""
+        if self._held:
+            return self._wait(timeout_s)
         with ExitStack() as held:  # the handles must outlive the wait (as in rclpy's executor)
-            for sub in self._subs:
-                held.enter_context(sub.handle)
-            held.enter_context(self._guard.handle)
-            held.enter_context(self._context.handle)
-            ws = self._wait_set
-            ws.clear_entities()
-            for sub in self._subs:
-                ws.add_subscription(sub.handle)
-            ws.add_guard_condition(self._guard.handle)
-            ws.wait(int(timeout_s * 1e9))
-            return bool(ws.get_ready_entities("subscription"))
+            self._enter(held)
+            return self._wait(timeout_s)
+
+    def _wait(self, timeout_s: float) -> bool:
+        ws = self._wait_set
+        ws.clear_entities()
+        for handle in self._handles:
+            ws.add_subscription(handle)
+        ws.add_guard_condition(self._guard.handle)
+        ws.wait(int(timeout_s * 1e9))
+        return bool(ws.get_ready_entities("subscription"))
 
     def destroy(self) -> None:
         self._guard.destroy()

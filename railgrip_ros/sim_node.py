@@ -46,6 +46,7 @@ import sys
 import threading
 import time
 from collections import deque
+from contextlib import ExitStack, nullcontext
 
 import numpy as np
 import rclpy
@@ -66,8 +67,9 @@ from railgrip_core.bagio.bag_process import RemoteBagWriter
 from railgrip_core.bagio.output_path import check_output_path, relative_to_bag
 from railgrip_core.model.params import (FIELD_NAMES, MUTABLE_FIELDS, NODE_NAME, NODE_SETTING_TABLE, REQUIRED_FIELDS,
                                  SETTING_LIMIT, UNITS, params_from_mapping)
-from railgrip_core.bagio.recording import (PROVENANCE, open_topics, open_vehicle_topics, provenance, qualified,
-                                    sample_payloads, sample_topics, vehicle_sample_payloads, vehicle_sample_topics)
+from railgrip_core.bagio.recording import (PROVENANCE, PeriodEncoder, open_topics, open_vehicle_topics, provenance,
+                                           qualified, sample_topics, single_axle_layout, vehicle_layout,
+                                           vehicle_sample_topics)
 from railgrip_core.control import to_record
 from railgrip_core.runs.scenario import (load_vehicle_file, node_contact_model, same_state_on_every_axle,
                                    single_axle_config, vehicle_provenance_record)
@@ -97,7 +99,15 @@ _RESEND_CLOCK = 0.1  # [s] wall, while waiting for a command
 # (bench/bench_flood.py, 20 kHz) would otherwise keep the GIL busy and make every GIL hand-off of the loop thread
 # wait a switch interval.  COMMAND_QOS.depth (100) holds 5 ms of a 20 kHz stream, ten times this pause.
 _BURST_PAUSE = 0.0005
-# [s] wall between two looks at which command subscriptions have a publisher: between looks only those are
+# [s] wall the executor waits at most per turn when nothing comes (a service request, a parameter change, a
+# command while the loop waits for one end it at once; the loop's end wakes it): a turn costs ~0.5 ms of CPU on
+# this machine (rclpy rebuilds its wait set), ~10 us per 1 ms tick at 0.05 s (bench/RESULTS.md).  A signal is
+# seen within one turn.
+_EXECUTOR_TURN = 0.25
+# [s] longest pacing wait the loop sleeps through (time.sleep, cheaper than an Event's wait); a longer one (a
+# real_time_factor far below 1) waits on the stop event
+_SHORT_WAIT = 0.05
+# [s] wall between two looks at which command subscriptions have a publisher (and which outputs a subscriber): between looks only those are
 # polled each tick, at a look every one (a publisher that matched and left in between may have sent).  An empty
 # rcl take costs ~2.3 us, so a vehicle driven through `commands` alone spent ~40-120 us per tick on its 16 silent
 # axle_<k>/torque_cmd (bench/RESULTS.md).  A message from a publisher not yet seen waits at most this long (in
@@ -109,6 +119,7 @@ _POLL_REFRESH = 0.05
 # threads and the waits' wake-ups.
 STAGES = ("take", "step", "encode", "publish", "bag")
 _TAKE = 0
+_ALREADY_HELD = nullcontext()
 
 
 def _descriptor(name: str, unit: str, meaning: str, read_only: bool, bounds, *, dynamic: bool = False,
@@ -197,6 +208,8 @@ class SimNode(Node):
                 Float64MultiArray, COMMANDS_TOPIC, self._on_command_of(len(self._axles)), COMMAND_QOS, raw=True,
                 callback_group=self._intake))
         self._waiter = TakeWaiter(self._command_subs, self.context) if self._lockstep else None
+        self._handles_held = False  # the loop holds every handle it uses (`_run`)
+        self.on_finished = None  # called by the loop thread when it ends (main: wakes the executor)
         self._polled: list[int] = []  # the command subscriptions drain_commands takes from (those with a publisher)
         self._poll_refresh = 0.0  # [s] monotonic: when to look again
         self._thread = threading.Thread(target=self._loop, name="railgrip-loop", daemon=True)
@@ -344,9 +357,10 @@ class SimNode(Node):
             sub = self._command_subs[axle]
             batch = []
             with self._intake.lock:
-                with sub.handle:
+                with _ALREADY_HELD if self._handles_held else sub.handle:  # `_run` holds it for the run
+                    take, msg_type, raw = sub.handle.take_message, sub.msg_type, sub.raw
                     while len(batch) < limit:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        taken = take(msg_type, raw)
                         if taken is None:
                             break
                         batch.append(taken)
@@ -373,7 +387,7 @@ class SimNode(Node):
             t_ns = self.sim.time_ns  # a burst arrives at one sim time: the loop holds this lock across a tick
             if self.sink is not None:
                 self.sink.write_period(t_ns, [self._command_channels[axle]] * len(values),
-                                       [cdr.encode_float64(v) for v in values])
+                                       [cdr.encode_float64(v) for v in values], send=not self._in_loop())
             for value in values:
                 self._cmd_seq += 1
                 valid = accepted(value)  # the command rule: railgrip_core.model.command_rule
@@ -394,6 +408,11 @@ class SimNode(Node):
         if clamped_one is not None:
             self.get_logger().warning(f"{target.topic} {clamped_one[0]!r} N·m clamped to {clamped_one[1]!r} "
                                       "(max_torque)", throttle_duration_sec=1.0)
+
+    def _in_loop(self) -> bool:
+        """Whether the loop thread calls: its commands go to the bag with the period's frame, in the same pipe
+        write (the loop flushes the backlog before it waits)."""
+        return threading.get_ident() == self._thread.ident
 
     def _decoded(self, batch, counts: CommandCounts, decode, topic: str) -> list:
         """The values of a batch of (raw CDR, message info), each counted as arrived (its sequence number); one
@@ -433,7 +452,7 @@ class SimNode(Node):
             t_ns = self.sim.time_ns
             if self.sink is not None:
                 self.sink.write_period(t_ns, [self._array_channel] * len(arrays),
-                                       [cdr.encode_float64_array(values) for values in arrays])
+                                       [cdr.encode_float64_array(values) for values in arrays], send=not self._in_loop())
             for values in arrays:
                 self._cmd_seq += 1
                 why = array_refusal(values, len(self._axles))
@@ -517,19 +536,39 @@ class SimNode(Node):
             self.loop_error = err
         finally:
             self.finished.set()
+            if self.on_finished is not None:
+                self.on_finished()
 
     def _run(self) -> None:
+        """The loop, holding every handle it uses for the run (rclpy's `with handle` per call cost ~2.5 us per
+        publish); `stop` joins it before the node's entities are destroyed."""
+        with ExitStack() as held:
+            for pub in self._pubs.values():
+                held.enter_context(pub.handle)
+            held.enter_context(self._clock_pub.handle)
+            for sub in self._command_subs:
+                held.enter_context(sub.handle)
+            if self._waiter is not None:
+                held.enter_context(self._waiter.holding())
+            self._handles_held = True
+            try:
+                self._ticks()
+            finally:
+                self._handles_held = False
+
+    def _ticks(self) -> None:
         s = self.settings
         stop_ns = int(round(float(s["stop_time"]) * 1e9))
         lockstep = bool(s["lockstep"])
         waiting_start = bool(s["wait_for_command"])
         period = self._period_ns
-        # One period's messages are built once (recording.sample_payloads / vehicle_sample_payloads), published
-        # raw and recorded as the same bytes: publishers and bag channels in the order of sample_topics /
-        # vehicle_sample_topics.
+        # One period's messages are built once, in place (recording.PeriodEncoder: in the bag writer's period
+        # frame when recording), published raw and recorded as the same bytes: publishers and bag channels in
+        # the order of sample_topics / vehicle_sample_topics.
         vehicle = self._vehicle is not None
-        pubs = list(self._pubs.values()) + [self._clock_pub]
+        pubs = [pub.handle for pub in self._pubs.values()] + [self._clock_pub.handle]  # held by `_run`
         per_axle, arrays = self._per_axle, self._arrays
+        layout = (vehicle_layout("/", len(self._axles), per_axle, arrays) if vehicle else single_axle_layout())
         topics = (vehicle_sample_topics(len(self._axles), self.get_namespace(), per_axle, arrays) if vehicle
                   else sample_topics(self.get_namespace()))
         assert len(topics) == len(pubs)
@@ -538,6 +577,13 @@ class SimNode(Node):
         publish_order = sorted(range(len(pubs)), key=lambda i: not topics[i].endswith("applied_torque"))
         bag = self.sink
         channels = [bag.channel(topic) for topic in topics] if bag else []
+        encoder = None  # built from the first period's samples (their sizes)
+        # Only the topics that have a subscriber are published, looked up every _POLL_REFRESH: a message of a
+        # volatile topic no reader has matched yet reaches no one (DDS keeps it in the writer's history only),
+        # and each publish cost ~7 us of the tick, most of them on topics nobody reads (bench/RESULTS.md).  A
+        # subscriber that matches gets the messages from the next look on (at most _POLL_REFRESH later than
+        # DDS's matching); the sequence numbers it sees have no gap (DDS numbers only what is written).
+        matched, look_again = publish_order, 0.0
         next_diag = time.monotonic()
         anchor_wall = anchor_tick = tick = 0
         stages = self._stats.stages
@@ -558,6 +604,8 @@ class SimNode(Node):
                 if blocked and not lockstep:  # wait for a command (the executor takes it), a resume or a stop
                     self._cond.wait(_RESEND_CLOCK)
                     resend = not self._paused and not self._ready(waiting_start)
+            if blocked and bag is not None:
+                bag.flush()  # the commands taken before this wait
             if blocked and lockstep:  # wait for a command in DDS, a pause, a resume or a stop
                 ready = self._waiter.wait(_RESEND_CLOCK)
                 if ready:  # perhaps from a publisher drain_commands has not seen yet
@@ -584,7 +632,9 @@ class SimNode(Node):
             if rtf > 0.0:
                 deadline = anchor_wall + (tick + 1 - anchor_tick) * period / rtf
                 delay = deadline - time.monotonic_ns()
-                if delay > 0 and self._stop.wait(delay * 1e-9):
+                if 0 < delay < _SHORT_WAIT * 1e9:
+                    time.sleep(delay * 1e-9)
+                elif delay > 0 and self._stop.wait(delay * 1e-9):
                     break
                 late = time.monotonic_ns() - deadline
                 self._stats.lateness(late, late > period / rtf)
@@ -599,29 +649,30 @@ class SimNode(Node):
                         if value is not None:
                             axle.hold(value, self.sim.time_ns)
                 torques = self._torques(self._per)
-                if vehicle:
-                    out = self.sim.advance(np.column_stack(torques), self._per)
+                if vehicle:  # (steps, axles), C order: one array call, not numpy's column_stack per axle
+                    out = self.sim.advance(np.array(torques).T.copy(), self._per)
                 else:
                     out = self.sim.advance(torques[0], self._per)
             c2 = time.thread_time_ns()
             waiting_start = False
             tick += 1
             t_ns = int(out.time_ns[0])
-            if vehicle:
-                slipped = int(out.slipped[0].any())
-                payloads = vehicle_sample_payloads(out, 0, per_axle, arrays)
-            else:
-                slipped = int(out.slipped[0])
-                payloads = sample_payloads(t_ns, float(out.wheel_speed[0]), float(out.vehicle_speed[0]),
-                                           float(out.tangential_force[0]), float(out.slip_velocity[0]), slipped,
-                                           float(out.applied_torque[0]))
+            if encoder is None:
+                frame, offsets = (bag.period_frame(channels, [len(p) for p in layout.payloads(out, 0)]) if bag
+                                  else (None, None))
+                encoder = PeriodEncoder(layout, out, frame, offsets)
+            slipped = int(out.slipped[0].any()) if vehicle else int(out.slipped[0])
+            payloads = encoder.encode(out, 0)
             c3 = time.thread_time_ns()
-            for i in publish_order:
-                pubs[i].publish(payloads[i])
+            if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)
+                matched = [i for i in publish_order if pubs[i].get_subscription_count()]
+                look_again = time.monotonic() + _POLL_REFRESH
+            for i in matched:
+                pubs[i].publish_raw(payloads[i])
             c4 = time.thread_time_ns()
             self._stats.tick(time.monotonic_ns(), slipped)
             if bag is not None:
-                bag.write_period(t_ns, channels, payloads)  # one non-blocking write to the bag's process
+                bag.write_frame(encoder.frame, t_ns)  # one non-blocking write to the bag's process
             stages += (c1 - c0, c2 - c1, c3 - c2, c4 - c3, time.thread_time_ns() - c4)
             if stop_ns and t_ns >= stop_ns:
                 self.get_logger().info(f"stop_time {stop_ns * 1e-9:g} s reached")
@@ -849,6 +900,7 @@ def main(args: list[str] | None = None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        node.on_finished = executor.wake
         node.start()
         node.get_logger().info(
             f"railgrip {__version__}: physics {node.settings['physics_rate']:g} Hz, publish "
@@ -856,7 +908,7 @@ def main(args: list[str] | None = None) -> int:
             f"{', lockstep' if node.settings['lockstep'] else ''}")
         try:
             while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
+                executor.spin_once(timeout_sec=_EXECUTOR_TURN)
                 # a burst: let the next one gather instead of taking the GIL per command (free-running, the loop
                 # takes them)
                 if not node.loop_takes_commands and node.drain_commands():
