@@ -5,10 +5,12 @@ alternating with this one (OLD, NEW, OLD, NEW ...) so a change of the machine's 
 
     python bench/bench_run.py [--axles 1 4 16] [--rates 500 1000] [--seconds 2 6] [--fast] [--controller]
                               [--burners 2] [--tree OLD] [--rounds 1] [--modes per_axle arrays]
+                              [--old-modes per_axle]
 
 --modes: `per_axle` is `railgrip run` as it is by default (a Float64 per axle and output, a command per axle);
-`arrays` is `railgrip run --arrays` (the all-axle arrays only, one `commands` array per period).  This tree runs
-every mode given, OLD only `per_axle`, one after the other for each configuration.
+`arrays` is `railgrip run --arrays` (the all-axle arrays only, one `commands` array per period).  Each
+configuration runs every mode given, OLD and this tree in turn per mode (`--old-modes per_axle`: OLD only in that
+mode, for a tree without `--arrays`).
 
 With two --seconds (S1 < S2) each configuration runs at both and the CPU per period is the marginal one,
 (CPU(S2) - CPU(S1)) / (periods(S2) - periods(S1)): start-up (imports, DDS discovery, numba's cache) drops
@@ -160,11 +162,15 @@ def main() -> int:
     parser.add_argument("--tree", type=Path, help="another source tree, run alternately as the baseline")
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--modes", nargs="+", choices=("per_axle", "arrays"), default=["per_axle"],
-                        help="this tree's topic modes (OLD runs per_axle only)")
+                        help="the topic modes to run")
+    parser.add_argument("--old-modes", nargs="+", choices=("per_axle", "arrays"),
+                        help="OLD's topic modes (default: --modes)")
     args = parser.parse_args()
     env = ros_env()
-    trees = ([("old", args.tree.resolve(), "per_axle")] if args.tree else []) + \
-        [("new", REPO, mode) for mode in args.modes]
+    old_modes = args.old_modes or args.modes
+    trees = [(label, tree, mode) for mode in args.modes
+             for label, tree in ([("old", args.tree.resolve())] if args.tree and mode in old_modes else [])
+             + [("new", REPO)]]
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.burners)]
     try:
         with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
