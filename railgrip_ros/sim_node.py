@@ -116,9 +116,27 @@ _POLL_REFRESH = 0.05
 # The stages of a tick timed in /diagnostics (stage_<name>_us): taking the commands (rcl take, decode, queue),
 # stepping the simulator (command rule and advance), encoding the period's messages, publishing them, handing
 # them to the bag writer's process.  The rest of the process's CPU (cpu_per_tick_ms) is the executor, DDS's
-# threads and the waits' wake-ups.
+# threads and the waits' wake-ups.  A thread's CPU clock is a system call here (~3.6 us; the wall clocks are not),
+# so the stages are timed on every _TIMED_EVERY-th tick only: nine readings a tick were ~30 us of it.
 STAGES = ("take", "step", "encode", "publish", "bag")
 _TAKE = 0
+_TIMED_EVERY = 16  # a power of two
+
+
+def _clock_reading() -> int:
+    """What one reading of the thread's CPU clock costs [ns] (the least of 21 back-to-back pairs): each timed
+    stage spans one reading's worth of it, which is taken off."""
+    best = None
+    for _ in range(21):
+        a = time.thread_time_ns()
+        d = time.thread_time_ns() - a
+        best = d if best is None else min(best, d)
+    return best
+
+
+def _no_clock() -> int:
+    """The CPU clock of a tick that is not timed."""
+    return 0
 _ALREADY_HELD = nullcontext()
 
 
@@ -587,6 +605,7 @@ class SimNode(Node):
         next_diag = time.monotonic()
         anchor_wall = anchor_tick = tick = 0
         stages = self._stats.stages
+        reading = _clock_reading()
         rtf = 0.0
         self._warm_up()
         self._publish_clock(self.sim.time_ns)
@@ -595,10 +614,12 @@ class SimNode(Node):
             if now >= next_diag:
                 self._publish_diagnostics(self._phase(waiting_start))
                 next_diag = now + DIAGNOSTICS_PERIOD
+            timed = not tick & (_TIMED_EVERY - 1)
+            cpu = time.thread_time_ns if timed else _no_clock
             if lockstep:  # the loop takes every command itself (command_intake.py)
-                c0 = time.thread_time_ns()
+                c0 = cpu()
                 self.drain_commands()
-                stages[_TAKE] += time.thread_time_ns() - c0
+                stages[_TAKE] += cpu() - c0 - reading
             with self._cond:
                 blocked = not self._ready(waiting_start)
                 if blocked and not lockstep:  # wait for a command (the executor takes it), a resume or a stop
@@ -638,10 +659,10 @@ class SimNode(Node):
                     break
                 late = time.monotonic_ns() - deadline
                 self._stats.lateness(late, late > period / rtf)
-            c0 = time.thread_time_ns()
+            c0 = cpu()
             if not lockstep:
                 self.drain_commands()
-            c1 = time.thread_time_ns()
+            c1 = cpu()
             with self._lock:
                 if lockstep:
                     for axle in self._axles:
@@ -653,7 +674,7 @@ class SimNode(Node):
                     out = self.sim.advance(np.array(torques).T.copy(), self._per)
                 else:
                     out = self.sim.advance(torques[0], self._per)
-            c2 = time.thread_time_ns()
+            c2 = cpu()
             waiting_start = False
             tick += 1
             t_ns = int(out.time_ns[0])
@@ -663,17 +684,20 @@ class SimNode(Node):
                 encoder = PeriodEncoder(layout, out, frame, offsets)
             slipped = int(out.slipped[0].any()) if vehicle else int(out.slipped[0])
             payloads = encoder.encode(out, 0)
-            c3 = time.thread_time_ns()
+            c3 = cpu()
             if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)
                 matched = [i for i in publish_order if pubs[i].get_subscription_count()]
                 look_again = time.monotonic() + _POLL_REFRESH
             for i in matched:
                 pubs[i].publish_raw(payloads[i])
-            c4 = time.thread_time_ns()
+            c4 = cpu()
             self._stats.tick(time.monotonic_ns(), slipped)
             if bag is not None:
                 bag.write_frame(encoder.frame, t_ns)  # one non-blocking write to the bag's process
-            stages += (c1 - c0, c2 - c1, c3 - c2, c4 - c3, time.thread_time_ns() - c4)
+            if timed:
+                stages += (c1 - c0 - reading, c2 - c1 - reading, c3 - c2 - reading, c4 - c3 - reading,
+                           cpu() - c4 - reading)
+                self._stats.timed += 1
             if stop_ns and t_ns >= stop_ns:
                 self.get_logger().info(f"stop_time {stop_ns * 1e-9:g} s reached")
                 break
@@ -813,8 +837,9 @@ class _LoopStats:
         self.max_late = 0
         self.ticks = 0  # over the run
         self._first = self._latest = 0  # wall times of the first and the latest tick [ns]
-        self._cpu_first = self._cpu_latest = 0  # the process's CPU time at them [ns]
+        self._cpu_first = 0  # the process's CPU time at the first tick [ns]
         self.stages = np.zeros(len(STAGES), dtype=np.int64)  # loop-thread CPU time per stage, summed [ns]
+        self.timed = 0  # the ticks `stages` sums (every _TIMED_EVERY-th)
 
     def rebase(self) -> None:
         self._last = 0
@@ -831,9 +856,8 @@ class _LoopStats:
             self.intervals.append(d)
             self._window.append(d)
         self._last = self._latest = now_ns
-        self._cpu_latest = time.process_time_ns()
         if not self.ticks:
-            self._first, self._cpu_first = now_ns, self._cpu_latest
+            self._first, self._cpu_first = now_ns, time.process_time_ns()
         self.ticks += 1
         self._win_ticks += 1
         self._window_slips += slipped
@@ -857,8 +881,10 @@ class _LoopStats:
         out["rtf"] = self._win_ticks * period_ns / out["wall_ns"] if out["wall_ns"] > 0 else 0.0
         out["run_rtf"] = self.run_rtf(period_ns)
         out["ticks_total"] = self.ticks
-        out["cpu_per_tick"] = (self._cpu_latest - self._cpu_first) / (self.ticks - 1) if self.ticks > 1 else 0.0
-        out["stages"] = self.stages / self.ticks if self.ticks else np.zeros(len(STAGES))
+        # the process's CPU from its first tick to this report (the loop's: right after a tick) per tick since
+        out["cpu_per_tick"] = ((time.process_time_ns() - self._cpu_first) / (self.ticks - 1) if self.ticks > 1
+                               else 0.0)
+        out["stages"] = self.stages / self.timed if self.timed else np.zeros(len(STAGES))
         self._window, self._window_overruns, self._window_slips = [], 0, 0
         self._win_start_wall, self._win_ticks = now, 0
         return out

@@ -39,6 +39,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 
 from ..errors import RailgripError
 from .mcap_writer import GAP, BagWriteError, Ros2BagWriter
@@ -49,6 +50,10 @@ _PERIOD = 0xFFFE
 _COUNT = struct.Struct("<H")
 _LOG_TIME, _LOG_TIME_AT = struct.Struct("<q"), 6  # a frame's log time and where it is in the frame
 _PIPE_SIZE = 1 << 20  # [B] asked of the kernel (F_SETPIPE_SZ; capped by /proc/sys/fs/pipe-max-size)
+# [s] the child rests after a read that brought period frames (and nothing to answer): what comes meanwhile
+# waits in the pipe, so the sender's writes find no reader to wake (a wake-up per 1 kHz period cost the loop
+# and the child CPU each time) and the child reads several periods at once
+_READ_PAUSE = 0.005
 
 
 class RemoteBagWriter:
@@ -305,11 +310,15 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
 
     buf = bytearray()
     pos = 0
+    rest = asked = False  # the last read brought period frames; a frame the sender waits to have answered
     while True:
+        if rest and not asked:
+            time.sleep(_READ_PAUSE)
         chunk = source.read1(1 << 20) if hasattr(source, "read1") else source.read(1 << 20)
         if not chunk:
             break
         buf += chunk
+        rest = asked = False
         while len(buf) - pos >= _FRAME.size:
             size, channel, log_time = _FRAME.unpack_from(buf, pos)
             end = pos + _FRAME.size + size
@@ -326,6 +335,7 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
                     frames.append((pos + _FRAME.size, end))
                     pos = end
                 periods(frames, log_time)
+                rest = True
                 continue
             data = bytes(buf[pos + _FRAME.size:end])
             pos = end
@@ -337,6 +347,7 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
                 continue
             op = json.loads(data)
             if op["op"] == "topic":
+                asked = True
                 try:
                     writer.add_topic(op["topic"], op["msgtype"], op["qos"])
                 except (RailgripError, ValueError, LookupError) as err:
