@@ -16,7 +16,10 @@ all-axle output arrays (`axles/...`, `sensors/axles/wheel_speed`), `per_axle_top
 Design
 * One loop thread does the work of a tick: advance the core by one publish period (physics_rate/publish_rate
   steps of exactly dt each), publish the period's outputs, all stamped with the end of the period, and hand them
-  to the bag writer's queue (applied_torque published first, /clock last).  Free-running, the loop takes the
+  to the bag writer's process (applied_torque published first, /clock last).  The period's messages are built
+  in place in the bag's period frame (recording.PeriodEncoder), published raw on the topics that have a
+  subscriber and handed to the bag in one pipe write with the commands the tick took; the loop holds every
+  rclpy handle it uses for the run.  Free-running, the loop takes the
   torque commands itself right before each step (command_intake.py: the executor's dispatch was the largest
   part of the command-to-state time); in lock-step it takes them always, and waits for one on a wait set of
   its own.  The executor thread takes services, parameter changes, and free-running the commands while the

@@ -25,7 +25,9 @@ Channel 0xFFFE is a period frame (`write_period`): n `<H`, the n channels `<nH`,
 the n payloads back to back with the room of an MCAP Message record's head (31 zero bytes, `mcap_writer.GAP`)
 before each, so that the child writes the heads into the frame and appends it to the chunk as it is.  The child keeps one records' layout per distinct (channels, sizes) head
 (`Ros2BagWriter.period_layout`): a live run repeats a few heads, so a period costs a few calls, not a few per
-message.
+message.  `period_frame` gives a period frame with its payloads zero, for a sender that builds its messages in
+it (recording.PeriodEncoder) and hands it over with `write_frame`.  After a read that brought period frames the
+child rests `_READ_PAUSE`, so the sender's writes of the next few periods wake no reader.
 """
 
 from __future__ import annotations
