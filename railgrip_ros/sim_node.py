@@ -604,7 +604,9 @@ class SimNode(Node):
         # and each publish cost ~7 us of the tick, most of them on topics nobody reads (bench/RESULTS.md).  A
         # subscriber that matches gets the messages from the next look on (at most _POLL_REFRESH later than
         # DDS's matching); the sequence numbers it sees have no gap (DDS numbers only what is written).
-        matched, look_again = publish_order, 0.0
+        # /clock is always published: a lock-step driver answers it, and it must never wait for a look.  The
+        # first tick after a wait looks again (a reader may have come while the loop waited).
+        matched, look_again, clock = publish_order, 0.0, len(pubs) - 1
         next_diag = time.monotonic()
         anchor_wall = anchor_tick = tick = 0
         stages = self._stats.stages
@@ -645,6 +647,7 @@ class SimNode(Node):
             # executor does, and wakes it; in lock-step the loop takes them always (command_intake.py)
             self._intake.loop_takes = lockstep or not blocked
             if blocked:
+                look_again = 0.0
                 if resend and not self._stop.is_set():
                     self._publish_clock(self.sim.time_ns)  # for a driver that joined late
                 continue
@@ -689,7 +692,7 @@ class SimNode(Node):
             payloads = encoder.encode(out, 0)
             c3 = cpu()
             if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)
-                matched = [i for i in publish_order if pubs[i].get_subscription_count()]
+                matched = [i for i in publish_order if i == clock or pubs[i].get_subscription_count()]
                 look_again = time.monotonic() + _POLL_REFRESH
             for i in matched:
                 pubs[i].publish_raw(payloads[i])

@@ -444,6 +444,29 @@ def test_recorded_bag_reads_with_rosbags_and_mcap_ros2(graph, sim):
     assert rcounts == counts
 
 
+def test_an_output_nobody_reads_is_still_recorded_and_reaches_a_later_subscriber(graph, sim):
+    """The sim publishes an output only while it has a subscriber (looked up every 50 ms): with its only reader
+    gone for 0.5 s the bag still holds it every period, and a reader that comes back receives it again."""
+    proc = sim()
+    send(graph, 7000.0)
+    graph.seen_value("applied_torque", 7000.0)
+    k = FLOATS.index("applied_torque")
+    graph.ros.destroy(graph.subs[k])
+    gone = graph.count("/clock")
+    graph.seen_count("/clock", gone + 500)
+    graph.ros.clear(graph.key("applied_torque"))
+    graph.subs[k] = graph.ros.collect(graph.key("applied_torque"), "std_msgs/msg/Float64")
+    send(graph, -3000.0)
+    graph.seen_value("applied_torque", -3000.0)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(30) == 0, output(proc)
+    run = read_bag(proc.bag)
+    t = run["applied_torque"].log_time_ns
+    assert t.tolist() == run["wheel_speed"].log_time_ns.tolist()  # every period, as the read output
+    assert t[0] == 1_000_000 and set(np.diff(t).tolist()) == {1_000_000}
+    assert {7000.0, -3000.0} <= set(run["applied_torque"].values.tolist())
+
+
 def _children(pid: int) -> list[int]:
     with open(f"/proc/{pid}/task/{pid}/children") as f:
         return [int(c) for c in f.read().split()]
