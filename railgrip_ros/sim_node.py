@@ -110,7 +110,8 @@ _EXECUTOR_TURN = 0.25
 # [s] longest pacing wait the loop sleeps through (time.sleep, cheaper than an Event's wait); a longer one (a
 # real_time_factor far below 1) waits on the stop event
 _SHORT_WAIT = 0.05
-# [s] wall between two looks at which command subscriptions have a publisher (and which outputs a subscriber): between looks only those are
+# [s] wall between two looks at which command subscriptions have a publisher (and which outputs a subscriber):
+# between looks only those are
 # polled each tick, at a look every one (a publisher that matched and left in between may have sent).  An empty
 # rcl take costs ~2.3 us, so a vehicle driven through `commands` alone spent ~40-120 us per tick on its 16 silent
 # axle_<k>/torque_cmd (bench/RESULTS.md).  A message from a publisher not yet seen waits at most this long (in
@@ -624,7 +625,8 @@ class SimNode(Node):
             if lockstep:  # the loop takes every command itself (command_intake.py)
                 c0 = cpu()
                 self.drain_commands()
-                stages[_TAKE] += cpu() - c0 - reading
+                if timed:
+                    stages[_TAKE] += cpu() - c0 - reading
             with self._cond:
                 blocked = not self._ready(waiting_start)
                 if blocked and not lockstep:  # wait for a command (the executor takes it), a resume or a stop
