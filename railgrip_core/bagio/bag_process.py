@@ -25,7 +25,9 @@ Channel 0xFFFE is a period frame (`write_period`): n `<H`, the n channels `<nH`,
 the n payloads back to back with the room of an MCAP Message record's head (31 zero bytes, `mcap_writer.GAP`)
 before each, so that the child writes the heads into the frame and appends it to the chunk as it is.  The child keeps one records' layout per distinct (channels, sizes) head
 (`Ros2BagWriter.period_layout`): a live run repeats a few heads, so a period costs a few calls, not a few per
-message.
+message.  `period_frame` gives a period frame with its payloads zero, for a sender that builds its messages in
+it (recording.PeriodEncoder) and hands it over with `write_frame`.  After a read that brought period frames the
+child rests `_READ_PAUSE`, so the sender's writes of the next few periods wake no reader.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 
 from ..errors import RailgripError
 from .mcap_writer import GAP, BagWriteError, Ros2BagWriter
@@ -47,7 +50,12 @@ _FRAME = struct.Struct("<IHq")
 _CONTROL = 0xFFFF
 _PERIOD = 0xFFFE
 _COUNT = struct.Struct("<H")
+_LOG_TIME, _LOG_TIME_AT = struct.Struct("<q"), 6  # a frame's log time and where it is in the frame
 _PIPE_SIZE = 1 << 20  # [B] asked of the kernel (F_SETPIPE_SZ; capped by /proc/sys/fs/pipe-max-size)
+# [s] the child rests after a read that brought period frames (and nothing to answer): what comes meanwhile
+# waits in the pipe, so the sender's writes find no reader to wake (a wake-up per 1 kHz period cost the loop
+# and the child CPU each time) and the child reads several periods at once
+_READ_PAUSE = 0.005
 
 
 class RemoteBagWriter:
@@ -92,20 +100,55 @@ class RemoteBagWriter:
             self._backlog += data
             self._send()
 
-    def write_period(self, log_time_ns: int, channels, payloads) -> None:
+    def write_period(self, log_time_ns: int, channels, payloads, send: bool = True) -> None:
         """Several messages at one log time [ns] in one write: `channels[i]` (from `channel()`) gets
-        `payloads[i]`, in that order."""
+        `payloads[i]`, in that order.  `send` False: keep them in the backlog for the next write or `flush`
+        (one pipe write, one wake-up of the child, fewer: a loop that writes again within its tick)."""
         n = len(payloads)
-        head = self._heads.get(n)
-        if head is None:
-            head = self._heads[n] = struct.Struct(f"<IHqH{n}H{n}I")
+        head = self._head(n)
         body = GAP.join([b"", *payloads])
         frame = head.pack(head.size - _FRAME.size + len(body), _PERIOD, log_time_ns, n, *channels,
                           *map(len, payloads))
         with self._lock:
             self._backlog += frame
             self._backlog += body
+            if send:
+                self._send()
+
+    def flush(self) -> None:
+        """Hand the pipe what the backlog holds (never blocks)."""
+        with self._lock:
+            if self._backlog:
+                self._send()
+
+    def period_frame(self, channels, sizes) -> tuple[bytearray, list[int]]:
+        """The frame `write_period` makes of payloads of these `sizes` [B] for `channels`, every payload zero
+        and log time 0, and the offset of each payload in it: a caller that builds its messages in that frame
+        (recording.PeriodEncoder) hands it over with `write_frame`."""
+        n = len(sizes)
+        head = self._head(n)
+        body = sum(len(GAP) + size for size in sizes)
+        frame = bytearray(head.pack(head.size - _FRAME.size + body, _PERIOD, 0, n, *channels, *sizes))
+        offsets = []
+        for size in sizes:
+            offsets.append(len(frame) + len(GAP))
+            frame += bytes(len(GAP) + size)
+        return frame, offsets
+
+    def write_frame(self, frame, log_time_ns: int) -> None:
+        """A frame of `period_frame` (its payloads filled in) at log time [ns]: the bytes of `write_period`
+        with the same payloads, in one copy."""
+        _LOG_TIME.pack_into(frame, _LOG_TIME_AT, log_time_ns)
+        with self._lock:
+            self._backlog += frame
             self._send()
+
+    def _head(self, n: int) -> struct.Struct:
+        """The head of a period frame of n messages."""
+        head = self._heads.get(n)
+        if head is None:
+            head = self._heads[n] = struct.Struct(f"<IHqH{n}H{n}I")
+        return head
 
     def add_metadata(self, name: str, data) -> None:
         """A Metadata record, written by the child in stream order (a bad record is said on its stderr)."""
@@ -269,11 +312,15 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
 
     buf = bytearray()
     pos = 0
+    rest = asked = False  # the last read brought period frames; a frame the sender waits to have answered
     while True:
+        if rest and not asked:
+            time.sleep(_READ_PAUSE)
         chunk = source.read1(1 << 20) if hasattr(source, "read1") else source.read(1 << 20)
         if not chunk:
             break
         buf += chunk
+        rest = asked = False
         while len(buf) - pos >= _FRAME.size:
             size, channel, log_time = _FRAME.unpack_from(buf, pos)
             end = pos + _FRAME.size + size
@@ -290,6 +337,7 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
                     frames.append((pos + _FRAME.size, end))
                     pos = end
                 periods(frames, log_time)
+                rest = True
                 continue
             data = bytes(buf[pos + _FRAME.size:end])
             pos = end
@@ -301,6 +349,7 @@ def serve(path: str, source, out, *, chunk_size: int, flush_interval_s: float) -
                 continue
             op = json.loads(data)
             if op["op"] == "topic":
+                asked = True
                 try:
                     writer.add_topic(op["topic"], op["msgtype"], op["qos"])
                 except (RailgripError, ValueError, LookupError) as err:
