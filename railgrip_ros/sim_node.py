@@ -79,7 +79,7 @@ from railgrip_core.runs.scenario import (load_vehicle_file, node_contact_model, 
 from railgrip_core.model.solver import Simulator, State, check_state, steps_per_sample
 from railgrip_core.bagio.topics import (CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, COMMANDS_TYPE, DIAGNOSTICS_TOPIC,
                                   DIAGNOSTICS_TYPE, FLOAT64_ARRAY_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE, STATE_TOPICS,
-                                  UINT8_ARRAY_TYPE, command_topic, vehicle_topics)
+                                  SENSORS_PREFIX, UINT8_ARRAY_TYPE, command_topic, vehicle_topics)
 
 from .axle_command import AxleCommand, CommandCounts, report_counts  # noqa: F401  (CommandCounts: public here)
 from .command_intake import CommandIntake, TakeWaiter
@@ -605,9 +605,13 @@ class SimNode(Node):
         # and each publish cost ~7 us of the tick, most of them on topics nobody reads (bench/RESULTS.md).  A
         # subscriber that matches gets the messages from the next look on (at most _POLL_REFRESH later than
         # DDS's matching); the sequence numbers it sees have no gap (DDS numbers only what is written).
-        # /clock is always published: a lock-step driver answers it, and it must never wait for a look.  The
-        # first tick after a wait looks again (a reader may have come while the loop waited).
-        matched, look_again, clock = publish_order, 0.0, len(pubs) - 1
+        # /clock is always published: a lock-step driver answers it, and it must never wait for a look.  So are
+        # the sensor topics: an anti-slip node in lock-step takes the k-th message of each as the sample at k
+        # periods (its publication sequence number, antislip_node.run_lockstep), which a message skipped before
+        # its reader was looked up would shift.  The first tick after a wait looks again (a reader may have come
+        # while the loop waited).
+        matched, look_again = publish_order, 0.0
+        always = {len(pubs) - 1} | {i for i, topic in enumerate(topics) if f"/{SENSORS_PREFIX}" in topic}
         next_diag = time.monotonic()
         anchor_wall = anchor_tick = tick = 0
         stages = self._stats.stages
@@ -694,7 +698,7 @@ class SimNode(Node):
             payloads = encoder.encode(out, 0)
             c3 = cpu()
             if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)
-                matched = [i for i in publish_order if i == clock or pubs[i].get_subscription_count()]
+                matched = [i for i in publish_order if i in always or pubs[i].get_subscription_count()]
                 look_again = time.monotonic() + _POLL_REFRESH
             for i in matched:
                 pubs[i].publish_raw(payloads[i])
