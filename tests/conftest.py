@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import signal
@@ -147,6 +148,11 @@ class RosTestNode:
         self.data: dict[str, list] = {}
         self.error: str | None = None  # why the executor thread stopped, if it did
         self._turn = threading.Lock()  # held for one turn of the executor, and to create or destroy entities
+        # How many threads wait for `_turn` to change entities.  A Lock is not fair: the executor thread, which
+        # takes it again at once after each turn, kept it from a waiting `collect` for seconds at a time (a
+        # fixture that collects 15 topics took 72 s to set up on one machine); it lets a waiter go first.
+        self._waiting = 0
+        self._waiting_lock = threading.Lock()
         self._closing = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -156,6 +162,8 @@ class RosTestNode:
             while not self._closing.is_set() and self.context.ok():
                 with self._turn:
                     self.executor.spin_once(timeout_sec=0.02)
+                while self._waiting and not self._closing.is_set():  # an entity change goes first
+                    time.sleep(0.001)
         except BaseException as err:  # noqa: BLE001 -- kept, and every later wait fails with it
             import traceback
             self.error = "".join(traceback.format_exception(err))
@@ -165,8 +173,20 @@ class RosTestNode:
         if self.error is not None:
             pytest.fail(f"the test process's executor stopped, it receives nothing more:\n{self.error}")
 
+    @contextlib.contextmanager
+    def _between_turns(self):
+        """Hold `_turn` between two turns of the executor, ahead of its next turn."""
+        with self._waiting_lock:
+            self._waiting += 1
+        try:
+            with self._turn:
+                yield
+        finally:
+            with self._waiting_lock:
+                self._waiting -= 1
+
     def publisher(self, msg_cls, topic: str, qos):
-        with self._turn:
+        with self._between_turns():
             return self.node.create_publisher(msg_cls, topic, qos)
 
     def destroy(self, *entities) -> None:
@@ -174,7 +194,7 @@ class RosTestNode:
         from rclpy.client import Client
         from rclpy.publisher import Publisher
 
-        with self._turn:
+        with self._between_turns():
             for entity in entities:
                 if isinstance(entity, Publisher):
                     self.node.destroy_publisher(entity)
@@ -211,7 +231,7 @@ class RosTestNode:
             with self.lock:
                 self.data[topic].append(value)
         qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        with self._turn:
+        with self._between_turns():
             return self.node.create_subscription(message_class(msgtype), topic, cb, qos, raw=True)
 
     def values(self, topic: str) -> list:
@@ -254,7 +274,7 @@ class RosTestNode:
             self.data[topic] = []
 
     def call(self, srv_cls, name: str, request, timeout: float = WAIT):
-        with self._turn:
+        with self._between_turns():
             client = self.node.create_client(srv_cls, name)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
