@@ -601,6 +601,7 @@ class Plant:
             positive = np.ascontiguousarray(np.maximum(applied, 0.0).T).sum(axis=1).tolist()
             for i in range(N):
                 self.drive_impulse[i] += dt * positive[i]
+            self._loop_dirty = True  # changed in place: the work vector of a loop that does not add it is behind
         if not filled:
             out[6] = demands[steps_per_sample - 1::steps_per_sample]
             times[:] = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
