@@ -150,7 +150,7 @@ class SingleAxleKernel(Lewandowski):
     different tolerances (1e-9 T0 against 1e-11 T0), so the two disagree by up to ~1e-4 N in T on the shipped
     scenarios.  Shipped bags of both layouts pin both orders, so no single arithmetic can serve both: a
     single-axle run keeps this kernel (tests/test_contact.py holds it against `Simulator` bit for bit and
-    against the coupled step to round-off).  No compiled loop: the Plant takes its steps in Python.
+    against the coupled step to round-off).  Its compiled loop is `single_axle_loop.run_single_axle`.
     """
 
     def __init__(self):  # not Lewandowski's: its kernels are the coupled step's, these methods solver.py's
@@ -180,11 +180,18 @@ class SingleAxleKernel(Lewandowski):
                                         (res.events,), (res.first_event_fraction,)))
 
     def stick_constants(self, vehicle, dt: float):
-        return (vehicle, dt)
+        """The compiled loop's (axles, body) rows (`single_axle_loop`: the axle's parameters with the body mass,
+        then `solver._fast_constants` but r, beta, T0; (dt,)), carrying the vehicle and dt for `stick_step`."""
+        p = self._axle(vehicle, (self.grip(vehicle.axles[0].params),))
+        fast = self._solver._fast_constants(p, dt)
+        row = (p.wheel_radius, p.inertia, p.mass, p.creep_beta, p.creep_alpha, p.resistance_torque,
+               p.resistance_force, p.resistance_force_per_speed, p.resistance_force_per_speed_squared,
+               *(getattr(fast, name) for name in fast._fields if name not in ("r", "beta", "t0")))
+        return _SingleAxleConstants((row,), (dt,), vehicle=vehicle, dt=dt)
 
     def stick_step(self, constants, state, torques, grips, load_transfer):
         solver = self._solver
-        vehicle, dt = constants
+        vehicle, dt = constants.vehicle, constants.dt
         p = self._axle(vehicle, grips)
         torque = torques[0]
         done = solver._fast_stick(solver.State(state.vehicle_speed, state.wheel_speed[0], state.tangential_force[0]),
@@ -196,4 +203,18 @@ class SingleAxleKernel(Lewandowski):
                 dt * solver.resistance_force(p, state.vehicle_speed))
 
     def compiled(self):
-        return None
+        """(single_axle_loop.run_single_axle, None) compiled by numba, or None without numba.  No compiled
+        slipping step: the loop takes the common slipping steps itself, `vehicle_step` the rest in Python."""
+        from . import single_axle_loop
+        loop = single_axle_loop.compiled()
+        return None if loop is None else (loop, None)
+
+
+class _SingleAxleConstants(tuple):
+    """`SingleAxleKernel.stick_constants`: the pair (axles, body) the Plant hands to the compiled loop, with the
+    vehicle and dt [s] that the Python closed form (`solver._fast_stick`) takes."""
+
+    def __new__(cls, axles, body, *, vehicle, dt: float):
+        self = super().__new__(cls, (axles, body))
+        self.vehicle, self.dt = vehicle, dt
+        return self
