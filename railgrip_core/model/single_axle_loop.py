@@ -13,7 +13,7 @@ Python: an axle near a track edge, a stick solve in which the wheel or the vehic
 breakpoints of `_Step.stick_force`), a Coulomb slide (T01 = T0), a full onset buffer.
 
 Compiled twin of those Python functions (same IEEE operations in the same order, numba without fast-math;
-`solver._coulomb` and `solver.release` are compiled as they are, not copied); tests/test_single_axle_loop.py
+`solver._coulomb`, `solver.release` and `rootfind.illinois_bracket` are compiled as they are, not copied); tests/test_single_axle_loop.py
 holds whole runs through it to the pure-Python Plant and to `solver.Simulator` bit for bit.  Without numba (or
 with RAILGRIP_NUMBA=0) `compiled()` returns None and `Plant` runs the pure-Python steps.  The compiled code is
 cached next to this file (numba's cache=True).
@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from .loop_parts import book_step, compile_in, drive_step, end_step
+from .rootfind import illinois_bracket
 from .solver import _coulomb, release
 
 _COMPILED = None  # {name: compiled function} once built; {} when numba is missing or switched off
@@ -43,7 +44,7 @@ _COMPILED = None  # {name: compiled function} once built; {} when numba is missi
 def _build() -> dict:
     global _COMPILED
     if _COMPILED is None:
-        _COMPILED = compile_in(globals(), inlined=("_coulomb", "release", "_resistance", "_setup", "_moving",
+        _COMPILED = compile_in(globals(), inlined=("_coulomb", "release", "illinois_bracket", "_resistance", "_setup", "_moving",
                                                    "_speeds", "_stick_force"),
                                called=("_moving_onset_time", "_onset_fraction", "_general_step", "_fast_stick",
                                        "run_single_axle"),
@@ -172,7 +173,7 @@ def _onset_fraction(ax, v, w, T, torque, dt, t0):
     if g != g:
         return math.nan
     b, fb = 1.0, abs(g) - t0
-    # compiled twin of rootfind.illinois with the tolerance 1e-9 t0 and 60 evaluations
+    # rootfind.illinois with the tolerance 1e-9 t0 and 60 evaluations (its bracket rule compiled as it is)
     tol = 1e-9 * t0
     c, side = 1.0, 0
     for _ in range(60):
@@ -183,16 +184,7 @@ def _onset_fraction(ax, v, w, T, torque, dt, t0):
         fc = abs(g) - t0
         if fc == 0.0 or b - a <= 1e-15 or abs(fc) < tol:
             return c
-        if fc < 0.0:
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
+        a, fa, b, fb, side = illinois_bracket(a, fa, b, fb, c, fc, side)
     return c
 
 

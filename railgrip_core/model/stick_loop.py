@@ -29,6 +29,7 @@ import numpy as np
 
 from . import loop_parts
 from .loop_parts import book_step, drive_step, end_step
+from .rootfind import illinois_bracket
 
 _COMPILED = None  # {name: compiled function} once built; {} when numba is missing or switched off
 
@@ -45,7 +46,7 @@ def _build() -> dict:
             jit = numba.njit(cache=True, nogil=True)
             globals().update(loop_parts.compiled_parts())  # the parts it shares with the other laws' loops
             # the helpers first: the compiled callers resolve them through this module's globals
-            for name in ("_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset", "slip_step",
+            for name in ("illinois_bracket", "_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset", "slip_step",
                          "_stick_closed_form", "run_sticking", "_block_sum", "_pairwise_sum"):
                 globals()[name] = jit(globals()[name])
             _COMPILED = {"run_sticking": globals()["run_sticking"], "slip_step": globals()["slip_step"],
@@ -330,8 +331,8 @@ def _gap(i, forces, t0s, c_q, has_transfer, min_share):
 def _onset(axc, body, v, ws, Ts, sum_T, F, roll0, roll_rate, vs, q, resist, dt, i, t0s, c_q, has_transfer,
            min_share, f_full, forces, Xw, kw, wb, den):
     """`vehicle._onset_fraction` (no Coulomb-sliding axle): the fraction, or -1.0 when a sub-step of the search
-    leaves the common case.  Its last loop is the compiled twin of rootfind.illinois (held bit for bit by
-    tests/test_vehicle.py)."""
+    leaves the common case.  Its last loop is rootfind.illinois (its bracket rule compiled as it is; held bit
+    for bit by tests/test_vehicle.py)."""
     limit = t0s[i]
     tol = 1e-11 * limit
     a, fa = 0.0, _gap(i, Ts, t0s, c_q, has_transfer, min_share)
@@ -381,16 +382,7 @@ def _onset(axc, body, v, ws, Ts, sum_T, F, roll0, roll_rate, vs, q, resist, dt, 
         fc = _gap(i, forces, t0s, c_q, has_transfer, min_share)
         if fc == 0.0 or b - a <= 1e-15 or abs(fc) < tol:
             return c
-        if fc < 0.0:
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
+        a, fa, b, fb, side = illinois_bracket(a, fa, b, fb, c, fc, side)
     return c
 
 
