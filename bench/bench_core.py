@@ -65,7 +65,7 @@ def railgrip_run(rate: float) -> dict:
     start = time.perf_counter()
     samples, sim = simulate(scenario)
     wall = time.perf_counter() - start
-    onsets = sim.counters.onset_times
+    onsets = sim.onset_times[0]
     spin = P.wheel_radius * samples.wheel_speed - samples.vehicle_speed
     return {"wall": wall, "onset": onsets[0], "end": onsets[-1], "peak": float(spin.max()), "events": len(onsets)}
 

@@ -4,7 +4,8 @@ Run from the repository root:  python bench/bench_vehicle.py [--quick] [--repeat
 
 Measured in one run (figures and findings: bench/RESULTS.md, "Vehicle (batch)"):
 
-1. The single-axle paper run (config/scenarios/paper_emu.yaml, `solver.Simulator`): the yardstick.
+1. The single-axle paper run (config/scenarios/paper_emu.yaml, the Plant with N = 1 of `compose.build_single_axle`):
+   the yardstick.
 2. Four identical axles on the paper run (M_v = 4 m, the same torque on every axle: each axle is the paper run).
 3. config/scenarios/emu_full_wet_patch.yaml: the whole EMU, drive lag and power limit, a wet patch on which the
    wheels spin (about 1500 impulsive slips per second per axle on the patch).
@@ -113,7 +114,7 @@ def main() -> None:
     rt_1 = single.duration / wall_1
     header = f"{'case':34s} {'path':9s} {'sim s':>6s} {'wall s':>7s} {'cpu s':>6s} {'x real time':>11s} {'/ 1 axle':>8s}"
     print("\n" + header + "\n" + "-" * len(header))
-    print(f"{'1 axle, paper run (Simulator)':34s} {'Python':9s} {single.duration:6.1f} {wall_1:7.3f} {cpu_1:6.3f} "
+    print(f"{'1 axle, paper run (Plant N = 1)':34s} {'compiled' if have_loop else 'Python':9s} {single.duration:6.1f} {wall_1:7.3f} {cpu_1:6.3f} "
           f"{rt_1:11.1f} {1.0:8.2f}")
     for name, scenario in cases:
         for compiled in ([True, False] if have_loop else [False]):

@@ -76,7 +76,8 @@ from railgrip_core.bagio.recording import (PROVENANCE, PeriodEncoder, open_topic
 from railgrip_core.control import to_record
 from railgrip_core.runs.scenario import (load_vehicle_file, node_contact_model, same_state_on_every_axle,
                                    single_axle_config, vehicle_provenance_record)
-from railgrip_core.model.solver import Simulator, State, check_state, steps_per_sample
+from railgrip_core.model.compose import build_single_axle
+from railgrip_core.model.solver import Samples, State, check_state, steps_per_sample
 from railgrip_core.bagio.topics import (CLOCK_TOPIC, COMMAND_TOPIC, COMMANDS_TOPIC, COMMANDS_TYPE, DIAGNOSTICS_TOPIC,
                                   DIAGNOSTICS_TYPE, FLOAT64_ARRAY_TYPE, FLOAT64_TYPE, JOINT_STATE_TYPE, STATE_TOPICS,
                                   SENSORS_PREFIX, UINT8_ARRAY_TYPE, command_topic, vehicle_topics)
@@ -173,8 +174,9 @@ class SimNode(Node):
         self._vehicle = None  # the vehicle file's parts (railgrip_core.runs.scenario.VehicleConfig), None: one axle
         if s["vehicle_file"] or s["contact"]:  # a vehicle, or one axle under the `contact` setting's law
             self._vehicle, self._initial, self.sim = self._make_plant(str(s["vehicle_file"]), params, state)
-        else:
-            self.sim = Simulator(params, s["physics_rate"], state)
+        else:  # the single axle: the vehicle with N = 1 of compose.build_single_axle
+            self.sim = build_single_axle(params, s["physics_rate"], state)
+            self._initial = self.sim.state
         self._period_ns = self._per * self.sim.dt_ns
         self._accepted = params  # newest accepted model parameters (what a further change builds on)
         n_axles = self._vehicle.vehicle.n_axles if self._vehicle is not None else 1
@@ -335,10 +337,7 @@ class SimNode(Node):
         with self._lock:  # between two ticks: a step boundary
             if model:
                 self._accepted = new
-                if self._vehicle is not None:  # on every axle's own values (Plant.set_axle_params)
-                    self.sim.set_axle_params(model)
-                else:
-                    self.sim.set_params(new)
+                self.sim.set_axle_params(model)  # on every axle's own values
                 if self.sink is not None:
                     self.sink.add_metadata(f"{PROVENANCE}.set_parameters@{self.sim.time_ns}",
                                        {k: repr(v) for k, v in model.items()})
@@ -685,7 +684,7 @@ class SimNode(Node):
                 if vehicle:  # (steps, axles), C order: one array call, not numpy's column_stack per axle
                     out = self.sim.advance(np.array(torques).T.copy(), self._per)
                 else:
-                    out = self.sim.advance(torques[0], self._per)
+                    out = Samples.of_axle(self.sim.advance(torques[0], self._per))
             c2 = cpu()
             waiting_start = False
             tick += 1

@@ -141,3 +141,21 @@ def test_coulomb_friction_slides_in_python(monkeypatch):
     demands = _ramp([(0.0, 0.0), (0.1, 40000.0), (0.4, 40000.0)], 0.4)
     fast, slow = _check(p, 10000.0, (v, v / p.wheel_radius, 0.0), [(demands, None)], 10, monkeypatch)
     assert fast > 0  # the slides were Python's
+
+
+def test_a_copy_and_a_pickle_of_the_plant_go_on_with_the_same_bits():
+    """The node steps a copy first (its warm-up) and the sweep pickles: the kernel and its constants copy."""
+    import copy
+    import pickle
+
+    from railgrip_core.model.compose import build_single_axle
+    p = _paper()
+    demands = _ramp([(0.0, 0.0), (0.1, 30000.0), (0.3, 30000.0)], 0.3)
+    plant = build_single_axle(p, 10000.0, (10.0, 10.0 / p.wheel_radius, 0.0))
+    plant.advance(demands[:1000], 10)
+    copies = [copy.deepcopy(plant), pickle.loads(pickle.dumps(plant))]
+    ours = plant.advance(demands[1000:], 10)
+    for other in copies:
+        theirs = other.advance(demands[1000:], 10)
+        for field in ours.__dataclass_fields__:
+            assert np.array_equal(getattr(ours, field), getattr(theirs, field)), field

@@ -92,8 +92,8 @@ def test_convergence_as_dt_halves_three_times(capsys):
     rates = [10000.0, 20000.0, 40000.0, 80000.0]
     runs = [run_at(rate) for rate in rates]
     ref_s, ref_sim = runs[-1]
-    onset = [sim.counters.onset_times[0] for _, sim in runs]
-    end = [sim.counters.onset_times[-1] for _, sim in runs]
+    onset = [sim.onset_times[0][0] for _, sim in runs]
+    end = [sim.onset_times[0][-1] for _, sim in runs]
     speed = [s.vehicle_speed[-1] for s, _ in runs]
     spin = [s.wheel_speed[-1] for s, _ in runs]
     err = lambda xs: np.abs(np.asarray(xs[:-1]) - xs[-1])

@@ -136,7 +136,7 @@ def test_a_vehicle_run_is_measured_per_axle_and_summed_up_as_the_vehicle(tmp_pat
     """The load-transfer EMU: the vehicle's onset is its first axle's, its events all axles' together; a dotted
     path varies a vehicle key."""
     from railgrip_core.runs.scenario import simulate_vehicle
-    from railgrip_core.sweep.metrics import _axle_samples
+    from railgrip_core.model.solver import Samples
     from railgrip_core.sweep.task import RunTask, run_task
     doc = yaml.safe_load((REPO / "config" / "scenarios" / "emu_full_load_transfer.yaml").read_text())
     doc.update(parameters=str(PARAMS), duration=4.0, physics_rate=5000.0)
@@ -145,7 +145,7 @@ def test_a_vehicle_run_is_measured_per_axle_and_summed_up_as_the_vehicle(tmp_pat
     scenario = scenario_for(doc, tmp_path, base, list(spec.knobs), spec.runs()[1].values)
     assert scenario.vehicle.body_mass == 150000.0
     samples, plant = simulate_vehicle(scenario)
-    per_axle = [compute(_axle_samples(samples, i), a.params) for i, a in enumerate(scenario.vehicle.axles)]
+    per_axle = [compute(Samples.of_axle(samples, i), a.params) for i, a in enumerate(scenario.vehicle.axles)]
     result = run_task(RunTask(1, scenario, tuple(METRICS), None))
     assert result.status == "ok", result.error
     row = result.metrics

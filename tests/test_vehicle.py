@@ -47,8 +47,8 @@ def test_identical_axles_on_n_times_the_mass_are_the_single_axle(scenario, n_axl
     np.testing.assert_allclose(out.vehicle_speed, single.vehicle_speed, rtol=0, atol=1e-9)
     for i in range(n_axles):
         assert np.array_equal(out.slipped[:, i], single.slipped), "the same periods slip"
-        assert plant.onsets[i] == sim.counters.onsets
-        np.testing.assert_allclose(plant.onset_times[i], sim.counters.onset_times, rtol=0, atol=1e-9)
+        assert plant.onsets[i] == sim.onsets[0]
+        np.testing.assert_allclose(plant.onset_times[i], sim.onset_times[0], rtol=0, atol=1e-9)
         np.testing.assert_allclose(out.wheel_speed[:, i], single.wheel_speed, rtol=0, atol=1e-8)
         np.testing.assert_allclose(out.tangential_force[:, i], single.tangential_force, rtol=0, atol=1e-3)
         np.testing.assert_allclose(np.cumsum(out.slip_velocity[:, i]), np.cumsum(single.slip_velocity), rtol=0,

@@ -3,7 +3,8 @@ bag's provenance, and `build_plant` that makes the `plant.Plant` of a spec at a 
 
 Every caller goes through here: `railgrip simulate` and the closed loop (`scenario.make_plant`), the node
 (`railgrip_ros.sim_node`, from its `vehicle_file`), the sweep (through `make_plant`) and re-simulation
-(`vehicle_resim.plant_from_provenance`).  So a new part of the plant (a contact law's key, a sensor) is parsed
+(`vehicle_resim.plant_from_provenance`).  The single-axle layout (a scenario, a bag or a node without a vehicle)
+is the vehicle with N = 1 of `single_axle_spec`, built by `build_single_axle`.  So a new part of the plant (a contact law's key, a sensor) is parsed
 in one place and reaches every path at once.
 
 The two sources differ in one thing only: a scenario gives the vehicle as `vehicle: {mass, axles: [{position,
@@ -119,3 +120,19 @@ def build_plant(spec: PlantSpec, physics_rate: float, state: VehicleState | None
     from .plant import Plant
     return Plant(spec.vehicle, physics_rate, state, drive=spec.drive, track=spec.track, sensors=spec.sensors,
                  contact=spec.contact)
+
+
+def single_axle_spec(params: ModelParams) -> PlantSpec:
+    """The single-axle layout as the vehicle with N = 1: one axle carrying the whole mass `params.mass`, the ideal
+    drive, exact measurements, stepped by `lewandowski.SingleAxleKernel` (the arithmetic of `solver.py`, which
+    the single-axle bags hold; the kernel's docstring says why it is not the coupled step's)."""
+    from .lewandowski import SingleAxleKernel
+    return PlantSpec(Vehicle(params.mass, (Wheelset(params),)), contact=SingleAxleKernel())
+
+
+def build_single_axle(params: ModelParams, physics_rate: float, state=None):
+    """The Plant of `single_axle_spec(params)` at `physics_rate` [Hz] from `state` (v [m/s], omega [rad/s],
+    T [N]; None: at rest), checked by `solver.check_state` (a ValueError names the field)."""
+    from .solver import REST, check_state
+    v, w, T = check_state(REST if state is None else state, params)
+    return build_plant(single_axle_spec(params), physics_rate, VehicleState(v, (w,), (T,)))

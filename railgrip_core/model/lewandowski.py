@@ -154,9 +154,7 @@ class SingleAxleKernel(Lewandowski):
     """
 
     def __init__(self):  # not Lewandowski's: its kernels are the coupled step's, these methods solver.py's
-        from . import solver, vehicle
         self._params: dict = {}
-        self._solver, self._vehicle = solver, vehicle
 
     def _axle(self, vehicle, grips):
         """The axle's ModelParams with the body mass and the grip under it now (cached per grip)."""
@@ -171,7 +169,7 @@ class SingleAxleKernel(Lewandowski):
         return found[1]
 
     def vehicle_step(self, vehicle, state, torques, grips, dt, load_transfer):
-        solver, kinds = self._solver, self._vehicle
+        from . import solver, vehicle as kinds
         (v, w, T), res = solver._general_step(solver.State(state.vehicle_speed, state.wheel_speed[0],
                                                            state.tangential_force[0]),
                                               torques[0], self._axle(vehicle, grips), dt)
@@ -183,14 +181,15 @@ class SingleAxleKernel(Lewandowski):
         """The compiled loop's (axles, body) rows (`single_axle_loop`: the axle's parameters with the body mass,
         then `solver._fast_constants` but r, beta, T0; (dt,)), carrying the vehicle and dt for `stick_step`."""
         p = self._axle(vehicle, (self.grip(vehicle.axles[0].params),))
-        fast = self._solver._fast_constants(p, dt)
+        from . import solver
+        fast = solver._fast_constants(p, dt)
         row = (p.wheel_radius, p.inertia, p.mass, p.creep_beta, p.creep_alpha, p.resistance_torque,
                p.resistance_force, p.resistance_force_per_speed, p.resistance_force_per_speed_squared,
                *(getattr(fast, name) for name in fast._fields if name not in ("r", "beta", "t0")))
-        return _SingleAxleConstants((row,), (dt,), vehicle=vehicle, dt=dt)
+        return _SingleAxleConstants((row,), (dt,), vehicle, dt)
 
     def stick_step(self, constants, state, torques, grips, load_transfer):
-        solver = self._solver
+        from . import solver
         vehicle, dt = constants.vehicle, constants.dt
         p = self._axle(vehicle, grips)
         torque = torques[0]
@@ -214,7 +213,10 @@ class _SingleAxleConstants(tuple):
     """`SingleAxleKernel.stick_constants`: the pair (axles, body) the Plant hands to the compiled loop, with the
     vehicle and dt [s] that the Python closed form (`solver._fast_stick`) takes."""
 
-    def __new__(cls, axles, body, *, vehicle, dt: float):
+    def __new__(cls, axles, body, vehicle, dt: float):
         self = super().__new__(cls, (axles, body))
         self.vehicle, self.dt = vehicle, dt
         return self
+
+    def __reduce__(self):  # a copy of the plant (the node's warm-up) or a pickle
+        return (type(self), (self[0], self[1], self.vehicle, self.dt))

@@ -90,9 +90,10 @@ class Plant:
        µs whatever N is (bench/bench_advance.py).  The attributes (`state`, `position`, `angles`, the counters)
        always read as the newest values; assign them, do not change their lists in place.  Each call returns
        fresh arrays (the samples of one call are views into one block of it).
-    9. **N = 1** is the same Plant.  With `contact=lewandowski.SingleAxleKernel()` it reproduces
-       `solver.Simulator` bit for bit; with the default kernel (the coupled step) it agrees with it to
-       round-off (docs/model.md, "The whole vehicle").
+    9. **N = 1** is the same Plant.  The single-axle layout (a scenario, bag or node without a vehicle) is the
+       Plant of `compose.single_axle_spec`, with `contact=lewandowski.SingleAxleKernel()` (its compiled loop
+       `single_axle_loop`): the arithmetic of `solver.py`, bit for bit the tests' reference `solver.Simulator`;
+       the default kernel (the coupled step) agrees with it to round-off (docs/model.md, "The whole vehicle").
     """
 
     #: run the all-adhering steps through the compiled loop (`stick_loop`) when numba is installed; the same

@@ -393,9 +393,20 @@ class Samples:
     def __len__(self) -> int:
         return len(self.time_ns)
 
+    @classmethod
+    def of_axle(cls, samples, i: int = 0) -> "Samples":
+        """Axle i of a `VehicleSamples` block as the single-axle columns (the body's speed is every axle's)."""
+        col = np.ascontiguousarray
+        return cls(samples.time_ns, col(samples.wheel_speed[:, i]), samples.vehicle_speed,
+                   col(samples.tangential_force[:, i]), col(samples.applied_torque[:, i]),
+                   col(samples.slip_velocity[:, i]), col(samples.slipped[:, i]))
+
 
 class Simulator:
-    """Holds the state and counters around `step`; `advance` is the fast loop the node and the batch use.
+    """Holds the state and counters around `step`; `advance` is its loop.  The tests' independent reference for
+    the single-axle layout, which runs as the Plant with N = 1 (`compose.single_axle_spec`, the kernel
+    `lewandowski.SingleAxleKernel` and its compiled loop `single_axle_loop`): the tests hold that Plant to this
+    loop bit for bit.
 
     Sim time is an integer count of physics steps times dt_ns, so it advances exactly one dt per step.
     """

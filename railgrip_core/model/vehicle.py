@@ -22,8 +22,8 @@ with one change: the end forces of all adhering axles are solved *together* with
 
 N = 1 with M_v = m is the single-axle model of `solver.py`, equal to round-off: the same method, with the unknowns
 eliminated in another order (v' first here, T' first there) and the onset located to another tolerance.  The
-single-axle runs and their bags keep solver.py's arithmetic (`lewandowski.SingleAxleKernel` gives it to a
-one-axle Plant).
+single-axle runs and their bags keep solver.py's arithmetic: their plant (`compose.single_axle_spec`) steps
+with `lewandowski.SingleAxleKernel`.
 
 References: Lewandowski et al. 2022, eqs. (7a)-(7d); Moreau-Jean time stepping (see docs/model.md).
 """

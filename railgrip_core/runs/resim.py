@@ -20,11 +20,10 @@ the input, and what disagrees with the recording.
 A vehicle run (`railgrip_core.runs.vehicle_resim` rebuilds its Plant and input from the provenance) takes its
 exact input only: ``"scenario"`` (closed again around a recorded controller) or ``"commands"`` (lock-step).
 
-One path for N axles above the stepper: a stepper has `dt_ns` [ns], `advance(inputs, steps_per_sample)` (one
-input row per physics step; a samples block, one row per publish period) and `set_axle_params(values)` for a
-recorded parameter change.  `plant.Plant` is one; the single axle's `solver.Simulator` is put behind the same
-interface by `_SingleAxle` (the two steppers differ at round-off, so the single axle keeps its own).  Only how
-the stepper and its input are rebuilt differs by layout.
+One path for N axles: the stepper is a `plant.Plant` (`dt_ns` [ns], `advance(inputs, steps_per_sample)`,
+`set_axle_params(values)` for a recorded parameter change); the single axle's is the vehicle with N = 1 of
+`compose.build_single_axle` (its kernel keeps the single-axle bags' arithmetic).  Only how the stepper and its
+input are rebuilt differs by layout.
 """
 
 from __future__ import annotations
@@ -40,7 +39,8 @@ from ..errors import BagError, ParameterError
 from ..model.command_rule import accepted, clamp, ramp_down, ramp_drop
 from ..bagio.recording import recorded_parameter_changes, run_controller
 from .run import Run, _float_or_none
-from ..model.solver import Samples, Simulator
+from ..model.compose import build_single_axle
+from ..model.solver import Samples
 from ..model.timebase import rate_to_period_ns, steps_per_sample
 from .vehicle_resim import closed_loop, plant_from_provenance, vehicle_demands, vehicle_differences
 from ..model.vehicle_samples import VehicleSamples
@@ -73,27 +73,15 @@ def _grid(run: Run) -> tuple[int, int]:
     return per, period_ns
 
 
-class _SingleAxle:
-    """`solver.Simulator` behind the stepper interface `plant.Plant` offers (module docstring)."""
-
-    def __init__(self, sim: Simulator, path: str):
-        self.sim, self.path, self.dt_ns = sim, path, sim.dt_ns
-
-    def advance(self, torques, steps_per_sample: int) -> Samples:
-        return self.sim.advance(torques, steps_per_sample)
-
-    def set_axle_params(self, values: Mapping[str, float]) -> None:
-        self.sim.set_params(self.sim.params.replace(**values))
-
-
-def _single_axle_stepper(run: Run) -> _SingleAxle:
-    """The single axle's Simulator at the run's recorded parameters, rate and initial state (after `_grid`)."""
+def _single_axle_stepper(run: Run):
+    """The single axle at the run's recorded parameters, rate and initial state (after `_grid`): the vehicle with
+    N = 1 of `compose.build_single_axle`."""
     p = run.params
     state = run.initial_state
     if state is None:
         raise BagError(run.path, "provenance has no `initial_state` (nor a scenario with one): cannot re-simulate")
     try:
-        return _SingleAxle(Simulator(p, run.physics_rate, state), run.path)
+        return build_single_axle(p, run.physics_rate, state)
     except ValueError as err:
         raise BagError(run.path, f"provenance does not make a valid simulator: {err}") from None
 
@@ -264,6 +252,8 @@ def resimulate(run: Run, input: str = "auto"):
         stepper = _single_axle_stepper(run)
         inputs, _ = resimulation_input(run, input)
     full = _advance_with_changes(stepper, inputs, per, parameter_changes(run), run.path)
+    if run.layout != "vehicle":
+        full = Samples.of_axle(full)
     return _at_recorded_periods(full, run, period_ns)
 
 

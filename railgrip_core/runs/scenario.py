@@ -26,9 +26,9 @@ from ..errors import ParameterError, ScenarioError
 from ..model.params import GRIP_FIELDS, ModelParams, load_params_file
 from ..model.parsing import as_float
 from ..model.profiles import TorqueProfile
-from ..model.solver import REST, Samples, Simulator, State, check_state
+from ..model.solver import REST, Samples, State, check_state
 from ..model.timebase import steps_per_sample
-from ..model.compose import PLANT_KEYS, PlantSpec, build_plant, contact_record, spec_from_mapping
+from ..model.compose import PLANT_KEYS, PlantSpec, build_plant, build_single_axle, contact_record, spec_from_mapping
 from ..model.vehicle import Vehicle, VehicleState, vehicle_as_dict
 
 DEFAULT_PHYSICS_RATE = 10000.0  # [Hz]; see docs/model.md "Choice of the default step" and bench/RESULTS.md
@@ -36,7 +36,8 @@ DEFAULT_PUBLISH_RATE = 1000.0  # [Hz]
 
 _KEYS = {"parameters", "overrides", "duration", "physics_rate", "publish_rate", "initial_state", "torque"}
 # Keys of the whole vehicle (docs/model.md, "The whole vehicle"): a scenario with any of them is a vehicle run
-# (railgrip_core.model.plant, the vehicle bag layout); without them it is the single axle of solver.py.
+# (railgrip_core.model.plant, the vehicle bag layout); without them it is the single axle (the plant of
+# `compose.single_axle_spec`, the single-axle bag layout).
 VEHICLE_KEYS = {"vehicle", "drive", "track", "sensors", "contact", "torque_per_axle", "controller"}
 
 
@@ -52,7 +53,7 @@ class Scenario:
     parameters_file: str = ""
     raw: Mapping[str, Any] = field(default_factory=dict)  #: the scenario as read, for provenance
     notes: tuple[str, ...] = ()  #: what loading changed, one line each (a duration cut to whole periods)
-    vehicle: Vehicle | None = None  #: axles on a body; None: the single-axle run (solver.Simulator)
+    vehicle: Vehicle | None = None  #: axles on a body; None: the single-axle run (`compose.single_axle_spec`)
     drive: Any = None  #: railgrip_core.model.drive.DriveSpec or None (ideal drive)
     track: Any = None  #: railgrip_core.model.track.Track or None (the vehicle's own adhesion everywhere)
     sensors: Any = None  #: railgrip_core.model.sensors.SensorSpec or None (measured = exact)
@@ -330,10 +331,11 @@ def _pairs(rows: Any) -> list[tuple[float, float]]:
     return out
 
 
-def simulate(scenario: Scenario, progress=None) -> tuple[Samples, Simulator]:
-    """Run a scenario headless, as fast as the machine allows.  `progress(done_fraction)` is called per second
-    of sim time.  Returns the samples (one per publish period) and the simulator (state and counters)."""
-    sim = Simulator(scenario.params, scenario.physics_rate, scenario.initial_state)
+def simulate(scenario: Scenario, progress=None):
+    """Run a single-axle scenario headless, as fast as the machine allows.  `progress(done_fraction)` is called
+    per second of sim time.  Returns the samples (one per publish period, the single-axle `Samples`) and the
+    plant (the vehicle with N = 1 of `compose.build_single_axle`: its state and counters)."""
+    plant = build_single_axle(scenario.params, scenario.physics_rate, scenario.initial_state)
     per = scenario.steps_per_sample
     n_total = scenario.n_samples()
     block = max(1, int(round(scenario.publish_rate)))  # one second of samples per block
@@ -341,12 +343,12 @@ def simulate(scenario: Scenario, progress=None) -> tuple[Samples, Simulator]:
     done = 0
     while done < n_total:
         count = min(block, n_total - done)
-        torques = scenario.torque.step_means(count * per, sim.dt, first_step=sim.step_count)
-        parts.append(sim.advance(torques, per))
+        torques = scenario.torque.step_means(count * per, plant.dt, first_step=plant.step_count)
+        parts.append(Samples.of_axle(plant.advance(torques[:, None], per)))
         done += count
         if progress is not None:
             progress(done / n_total)
-    return concat_samples(parts), sim
+    return concat_samples(parts), plant
 
 
 def concat_samples(parts: list[Samples]) -> Samples:

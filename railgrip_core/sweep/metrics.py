@@ -109,14 +109,8 @@ VEHICLE_AGGREGATES: dict[str, Callable[[list[float]], float]] = {
 }
 
 
-def _axle_samples(samples, i: int) -> Samples:
-    return Samples(samples.time_ns, samples.wheel_speed[:, i], samples.vehicle_speed,
-                   samples.tangential_force[:, i], samples.applied_torque[:, i], samples.slip_velocity[:, i],
-                   samples.slipped[:, i])
-
-
 def _vehicle_metrics(samples, axle_params: list[ModelParams], names: list[str]) -> dict[str, float]:
-    views = [RunView(_axle_samples(samples, i), p) for i, p in enumerate(axle_params)]
+    views = [RunView(Samples.of_axle(samples, i), p) for i, p in enumerate(axle_params)]
     per_axle = {name: [float(METRICS[name].compute(v)) for v in views] for name in METRICS}
     out = {}
     for name in names:
