@@ -6,8 +6,10 @@ Run from the repository root:
     python bench/bench_single_axle.py [--rounds R]
 
 Each case is one whole scenario run the way `railgrip simulate` steps it (blocks of one second of samples), the
-same demands for both steppers; the two are measured alternately (Simulator, Plant, Simulator, Plant, ...) so
-that a change of the machine's load hits both, and the best of R rounds is kept.  The compiled loop is compiled
+same demands for both steppers; then the live node's case, one publish period per call (10 steps, the first
+3000 periods of paper_emu's demand; the Plant's samples taken to the single-axle `Samples` as the node does).
+The two are measured alternately (Simulator, Plant, Simulator, Plant, ...) so that a change of the machine's
+load hits both, and the best of R rounds is kept.  The compiled loop is compiled
 (or loaded from numba's cache) before the first round.  Printed: the wall time of each, the ratio
 Simulator / Plant (above 1: the Plant is faster) and the load average.  Not a test: it prints a table.
 """
@@ -24,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from railgrip_core.model.lewandowski import SingleAxleKernel  # noqa: E402
 from railgrip_core.model.plant import Plant  # noqa: E402
-from railgrip_core.model.solver import Simulator, State  # noqa: E402
+from railgrip_core.model.solver import Samples, Simulator, State  # noqa: E402
 from railgrip_core.model.vehicle import Vehicle, VehicleState, Wheelset  # noqa: E402
 from railgrip_core.runs.scenario import load_scenario  # noqa: E402
 
@@ -50,13 +52,15 @@ def run_simulator(scenario, demands) -> float:
     return time.perf_counter() - start
 
 
-def run_plant(scenario, demands) -> float:
+def run_plant(scenario, demands, to_samples: bool = False) -> float:
     v, w, T = scenario.initial_state
     plant = Plant(Vehicle(scenario.params.mass, (Wheelset(scenario.params),)), scenario.physics_rate,
                   VehicleState(v, (w,), (T,)), contact=SingleAxleKernel())
     start = time.perf_counter()
     for d in demands:
-        plant.advance(d[:, None], scenario.steps_per_sample)
+        out = plant.advance(d[:, None], scenario.steps_per_sample)
+        if to_samples:
+            Samples.of_axle(out)
     return time.perf_counter() - start
 
 
@@ -77,6 +81,16 @@ def main() -> None:
             best_plant = min(best_plant, run_plant(scenario, demands))
         seconds = scenario.n_samples() / scenario.publish_rate
         print(f"{path.stem:<24}{seconds:>8.1f}{best_sim:>15.4f}{best_plant:>15.4f}{best_sim / best_plant:>17.1f}")
+    scenario = load_scenario("config/scenarios/paper_emu.yaml")
+    per = scenario.steps_per_sample
+    periods = [d for block in blocks(scenario) for d in block.reshape(-1, per)][:3000]
+    best_sim = best_plant = float("inf")
+    for _ in range(args.rounds):
+        best_sim = min(best_sim, run_simulator(scenario, periods))
+        best_plant = min(best_plant, run_plant(scenario, periods, to_samples=True))
+    n = len(periods)
+    print(f"{'one period per call':<24}{n / scenario.publish_rate:>8.1f}{best_sim / n * 1e6:>13.1f}us"
+          f"{best_plant / n * 1e6:>13.1f}us{best_sim / best_plant:>17.2f}")
     print(f"load average at end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
