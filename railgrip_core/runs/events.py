@@ -1,7 +1,7 @@
 """Onset detection, vibration intervals, dominant frequency and adhesion thresholds.
 
-Works on sampled runs (a Samples from the solver, or arrays read from a bag): times [s], the per-period slip
-flag, the tangential force [N] and the applied torque [N·m].
+Works on sampled runs (a single-axle `Samples` of `scenario.simulate`, or arrays read from a bag): times [s],
+the per-period slip flag, the tangential force [N] and the applied torque [N·m].
 
 References: Lewandowski et al. 2022, eqs. (7a)-(7c) and section IV (M0 = 2*T0*r/z_p).
 """

@@ -149,7 +149,7 @@ class Run:
         return float(self.time_ns[-1]) * 1e-9 if len(self) else 0.0
 
     def samples(self) -> Samples:
-        """The run as a `Samples` block (the solver's output type), for code written against the core."""
+        """The run as a `Samples` block (the single-axle layout's block, as `scenario.simulate` returns it)."""
         if self.n_axles > 1:
             raise ValueError(f"{where(self)} is a vehicle of {self.n_axles} axles: Samples holds one axle; "
                              f"use run.axle(k)")
