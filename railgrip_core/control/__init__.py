@@ -13,8 +13,8 @@ import importlib
 from typing import Any, Mapping, Sequence
 
 from ..errors import ParameterError, ScenarioError
-from .base import (CURRENT_DEFAULTS, FIRST_FAMILY, LEGACY_DEFAULTS, Controller, Measurement, Param, PerAxleController,
-                   check_defaults)
+from .base import (CURRENT_DEFAULTS, FAMILY_2026_12_25, FIRST_FAMILY, LEGACY_DEFAULTS, Controller, Measurement,
+                   Param, PerAxleController, check_defaults)
 from .observer import ObserverPeakSeeking
 from .reduce_on_slip import ReduceOnSlip
 from .slip_speed import SlipSpeed
@@ -143,7 +143,8 @@ def controller_from_scenario(doc: Any, source: str, publish_rate: float,
     return controller
 
 
-__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "FIRST_FAMILY", "LEGACY_DEFAULTS", "as_recorded", "to_record", "Controller",
+__all__ = ["CONTROLLERS", "CURRENT_DEFAULTS", "FAMILY_2026_12_25", "FIRST_FAMILY", "LEGACY_DEFAULTS", "as_recorded",
+           "to_record", "Controller",
            "Measurement", "Param", "PerAxleController", "controller_class",
            "controller_from_mapping", "controller_from_scenario", "register", "PHYSICAL_CONSTANTS",
            "with_physical_constants"]

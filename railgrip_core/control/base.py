@@ -31,6 +31,10 @@ LEGACY_DEFAULTS = "exact_sensor"
 # the values it resolved to: a recorded mapping that names `family` without listing every parameter follows
 # this snapshot on re-simulation (control.as_recorded), since the registered defaults have moved since.
 FIRST_FAMILY = "family_2026_12_19"
+# The registered defaults as they stood on 2026-12-25, before the observer's release_ends_probe was on: named so
+# the law of that day's figures (docs/control.md) runs as it was (`defaults: family_2026_12_25`).  Recordings of
+# that day list every value they ran with (to_record), so they need no set to re-simulate.
+FAMILY_2026_12_25 = "family_2026_12_25"
 
 
 @dataclass(frozen=True)

@@ -44,13 +44,15 @@ Peak seeking, per axle:
              (the contact holds any T <= T0 in adhesion, so dwelling just below the limit costs
              1 - dwell_fraction and a slip only every (1 - dwell_fraction) M_peak / dwell_probe_rate).
     command = min(demand, that), >= 0 in traction (a demand <= 0 passes through unchanged).
+    A recovery or probe that reaches the demand releases the law (the demand passes); with release_ends_probe the
+    release also ends the probe, so the next slip, out of the demand (onto a patch), is not one a probe found.
 
 v_ref is low-passed with speed_filter_time (or tracked, speed_tracking_time) before it enters r*omega - v_ref.
 Until the first slip the law passes the demand (it has no peak to remember yet).  Below low_speed the slip
 test is the shared low-speed one (low_speed.py) and a slip cuts to backoff_factor x the command.  The registered
 defaults are the whole-vehicle settings with the dwell and the low-speed start (the benchmark family's,
 docs/control.md); the named set `exact_sensor` is the law of the exact-sensor study (no dwell, every extra term
-off).  The parameters are chosen on railgrip's model (docs/control.md), not taken from a source.
+off), `family_2026_12_25` the registered defaults before release_ends_probe.  The parameters are chosen on railgrip's model (docs/control.md), not taken from a source.
 """
 
 from __future__ import annotations
@@ -58,8 +60,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from .base import (FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController,
-                   clip_traction, no_wheel_reading)
+from .base import (FAMILY_2026_12_25, FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement,
+                   Param, PerAxleController, clip_traction, no_wheel_reading)
 from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
@@ -149,6 +151,13 @@ class ObserverPeakSeeking(PerAxleController):
         "dwell_probe_rate": Param(15.0, 'N·m/s',
             'probe rate above dwell_fraction after a slip found while probing',
             '15 N·m/s: one probe slip per ~17 s at 13 kN·m (docs/control.md); 200 in exact_sensor'),
+        "release_ends_probe": Param(1.0, '-',
+            'a release to the demand ends the probe that reached it (1), so the next slip, out of the demand, is '
+            'not taken for one a probe found; 0 = the probe stays marked (the next slip sets the dwell)',
+            '1: with the probe left marked, a slip onto a patch was taken for one a probe found, and the law '
+            'dwelt at 0.98 of 2 r T_hat / slip_force_ratio, a limit without the inertia torque J a / r (~12 % '
+            'of it at 0.5 m/s^2): 82.2 -> 90.0 % on the family base case (docs/control.md); 0 in exact_sensor '
+            'and family_2026_12_25', choices=(0.0, 1.0)),
         "spin_excess": Param(0.1, 'm/s',
             'also a slip when r*omega - v_ref exceeds its own low-pass (spin_mean_time) by this much; 0 ='
             ' off',
@@ -175,7 +184,8 @@ class ObserverPeakSeeking(PerAxleController):
             "slip_force_ratio": 0.0, "probe_confirm_time": 0.0, "recut_force_backoff": 0.0, "hold_time": 0.3,
             "spin_growth": 0.05, "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0,
             "resume_fraction": 0.95, "probe_rate": 200.0, "min_speed": 0.0, "dwell_fraction": 0.95,
-            "dwell_probe_rate": 200.0, "spin_excess": 0.0, "spin_mean_time": 0.5, "filter_time": 0.0,
+            "dwell_probe_rate": 200.0, "release_ends_probe": 0.0, "spin_excess": 0.0, "spin_mean_time": 0.5,
+            "filter_time": 0.0,
             "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
         # the registered defaults of the first recordings that named `family` (base.FIRST_FAMILY)
         FIRST_FAMILY: {"drop_fraction": 0.15, "min_drop": 800.0, "detection_window": 0.03, "backoff_factor": 0.75,
@@ -183,8 +193,18 @@ class ObserverPeakSeeking(PerAxleController):
             "probe_confirm_time": 0.15, "recut_force_backoff": 0.2, "hold_time": 0.2, "spin_growth": 0.05,
             "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0, "resume_fraction": 0.85,
             "probe_rate": 5000.0, "min_speed": 0.0, "dwell_fraction": 0.98, "dwell_probe_rate": 15.0,
-            "spin_excess": 0.1, "spin_mean_time": 0.5, "filter_time": 0.015, "speed_filter_time": 0.0,
-            "speed_tracking_time": 0.3, "low_speed": 5.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
+            "release_ends_probe": 0.0, "spin_excess": 0.1, "spin_mean_time": 0.5, "filter_time": 0.015,
+            "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0, "low_speed_slip": 0.3,
+            "low_speed_acceleration": 1.0},
+        # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25): the same but release_ends_probe off
+        FAMILY_2026_12_25: {"drop_fraction": 0.15, "min_drop": 800.0, "detection_window": 0.03,
+            "backoff_factor": 0.75, "force_backoff": 0.8, "dwell_backoff": 0.75, "detection_delay": 0.08,
+            "slip_force_ratio": 0.85, "probe_confirm_time": 0.15, "recut_force_backoff": 0.2, "hold_time": 0.2,
+            "spin_growth": 0.05, "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0,
+            "resume_fraction": 0.85, "probe_rate": 5000.0, "min_speed": 0.0, "dwell_fraction": 0.98,
+            "dwell_probe_rate": 15.0, "release_ends_probe": 0.0, "spin_excess": 0.1, "spin_mean_time": 0.5,
+            "filter_time": 0.015, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
+            "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
 
     def new_axle(self) -> "_AxleState":
@@ -289,6 +309,8 @@ class ObserverPeakSeeking(PerAxleController):
             a.level += self.rise_rate(a) * h
             if a.level >= demand:
                 a.level = None  # released: the demand passes until the next slip
+                if self.release_ends_probe:  # the next slip comes out of the demand, not out of a probe
+                    a.probing = False
         return clip_traction(demand if a.level is None else a.level, demand)
 
 

@@ -28,7 +28,8 @@ edge is read (low_speed.py).
 
 from __future__ import annotations
 
-from .base import FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Controller, Measurement, Param, clip_traction
+from .base import (FAMILY_2026_12_25, FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Controller,
+                   Measurement, Param, clip_traction)
 from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import speed_reference_filter
 
@@ -61,6 +62,10 @@ class SlipSpeed(Controller):
             "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
         # the registered defaults of the first recordings that named `family` (base.FIRST_FAMILY)
         FIRST_FAMILY: {"slip_ratio": 0.025, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
+            "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
+            "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
+        # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25), the same as today's
+        FAMILY_2026_12_25: {"slip_ratio": 0.025, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
             "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
             "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
