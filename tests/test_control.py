@@ -4,6 +4,7 @@ parameters, the closed loop's fallback, and the closed-loop metrics of railgrip_
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from railgrip_core.runs.events import (distance_to_speed, drive_energy, holding_torque,
                                     over_limit_intervals, patch_entries, quasi_static_threshold, readhesion_time,
                                     time_to_speed, tractive_energy)
-from railgrip_core.control import (CONTROLLERS, Controller, Measurement, controller_from_mapping,
+from railgrip_core.control import (CONTROLLERS, FIRST_FAMILY, Controller, Measurement, controller_from_mapping,
                                    controller_from_scenario)
 from railgrip_core.control.slip_speed import SlipSpeed
 from railgrip_core.control.loop import control_steps, profile_demand, run_closed_loop
@@ -204,6 +205,46 @@ def test_the_observer_dwelling_below_a_probed_limit_uses_more_adhesion_with_no_m
     assert found["dwell"].utilisation > found["default"].utilisation + gain, found
     assert found["dwell"].slip_events <= found["default"].slip_events, found
     assert found["dwell"].longest_vibration <= SUSTAINED, found
+
+
+@functools.lru_cache(maxsize=None)
+def release_then_patch(defaults: str):
+    """The observer (a named set of defaults) on the bridge: 25 kN·m over the dry limit for 2 s, the demand down to
+    15 kN·m at 4.5 s (the law, probing towards the dry limit, is released), a patch T0 = 13.2 kN (T01 = 0.6 T0)
+    from 7 s under it: (the patch's metrics, the torque the law remembered at the end, was it marked by a probe)."""
+    t0 = 0.6 * P.adhesion_force
+    demand = TorqueProfile.from_pairs([[0.0, 0.0], [2.0, 25000.0], [4.0, 25000.0], [4.5, 15000.0], [16.0, 15000.0]])
+    c = controller_from_mapping({"type": "observer", "inertia": P.inertia, "defaults": defaults})
+    run = run_case(P, c, demand, 16.0, [(7.0, {"adhesion_force": t0, "sliding_force": 0.6 * t0})])
+    patch = [m for m in run_metrics(P, run) if m.start >= 7.0 - 1e-9]
+    return run, patch[0], c._axles[0].slip_torque, c._axles[0].found_probing
+
+
+def test_a_release_ends_the_observers_probe_so_a_patch_is_probed_for_its_limit():
+    """A release to the demand ends the probe (release_ends_probe, registered 1).  Left marked (family_2026_12_25)
+    the slip onto the patch counts as found by a probe: the law remembers 2 r T_hat / slip_force_ratio =
+    11.87 kN·m and dwells at 0.98 of it, where the patch's limit is M = 2 r T0 + J a / r = 11.09 + 1.61 =
+    12.70 kN·m at a = 0.56 m/s^2: T = (11.63 - 1.61) / 0.84 = 11.9 kN, 89.82 % of T0.  Ended, the law recovers
+    and probes to the limit, slips once more there (12.72 kN·m remembered, the limit within 0.2 %) and dwells at
+    0.98 of it: 94.57 % over the patch, 2 slip events against 1, no sustained stick-slip either way."""
+    _, before, remembered_before, probe_before = release_then_patch("family_2026_12_25")
+    _, after, remembered_after, probe_after = release_then_patch("family")
+    assert probe_before and probe_after  # the last slip counted as a probe's: the patch entry / the real probe
+    assert 11500.0 < remembered_before < 12000.0 < 12500.0 < remembered_after < 12900.0
+    assert before.utilisation < 0.905 and after.utilisation > 0.94
+    assert after.slip_events <= 3 and max(before.longest_vibration, after.longest_vibration) <= SUSTAINED
+
+
+def test_release_ends_probe_off_is_the_law_before_it_bit_for_bit():
+    """The observer's registered defaults of 2026-12-19 (FIRST_FAMILY) never had release_ends_probe; its off value
+    (family_2026_12_25) runs them bit for bit, and the switch refuses anything but 0 or 1, naming itself."""
+    old, _, _, _ = release_then_patch(FIRST_FAMILY)
+    off, _, _, _ = release_then_patch("family_2026_12_25")
+    assert np.array_equal(old.samples.wheel_speed, off.samples.wheel_speed)
+    assert np.array_equal(old.samples.tangential_force, off.samples.tangential_force)
+    with pytest.raises(ParameterError) as err:
+        controller_from_mapping({"type": "observer", "inertia": P.inertia, "release_ends_probe": 0.5})
+    assert err.value.field == "controller.release_ends_probe"
 
 
 def test_the_observer_takes_no_t_hat_dip_for_a_slip_below_min_speed():
