@@ -13,8 +13,8 @@ import pytest
 from railgrip_core.runs.events import (distance_to_speed, drive_energy, holding_torque,
                                     over_limit_intervals, patch_entries, quasi_static_threshold, readhesion_time,
                                     time_to_speed, tractive_energy)
-from railgrip_core.control import (CONTROLLERS, FIRST_FAMILY, Controller, Measurement, controller_from_mapping,
-                                   controller_from_scenario)
+from railgrip_core.control import (CONTROLLERS, FAMILY_2026_12_25, FIRST_FAMILY, Controller, Measurement,
+                                   controller_from_mapping, controller_from_scenario)
 from railgrip_core.control.slip_speed import SlipSpeed
 from railgrip_core.control.loop import control_steps, profile_demand, run_closed_loop
 from railgrip_core.control.single_axle import SingleAxlePlant
@@ -227,7 +227,7 @@ def test_a_release_ends_the_observers_probe_so_a_patch_is_probed_for_its_limit()
     12.70 kN·m at a = 0.56 m/s^2: T = (11.63 - 1.61) / 0.84 = 11.9 kN, 89.82 % of T0.  Ended, the law recovers
     and probes to the limit, slips once more there (12.72 kN·m remembered, the limit within 0.2 %) and dwells at
     0.98 of it: 94.57 % over the patch, 2 slip events against 1, no sustained stick-slip either way."""
-    _, before, remembered_before, probe_before = release_then_patch("family_2026_12_25")
+    _, before, remembered_before, probe_before = release_then_patch(FAMILY_2026_12_25)
     _, after, remembered_after, probe_after = release_then_patch("family")
     assert probe_before and probe_after  # the last slip counted as a probe's: the patch entry / the real probe
     assert 11500.0 < remembered_before < 12000.0 < 12500.0 < remembered_after < 12900.0
@@ -239,12 +239,22 @@ def test_release_ends_probe_off_is_the_law_before_it_bit_for_bit():
     """The observer's registered defaults of 2026-12-19 (FIRST_FAMILY) never had release_ends_probe; its off value
     (family_2026_12_25) runs them bit for bit, and the switch refuses anything but 0 or 1, naming itself."""
     old, _, _, _ = release_then_patch(FIRST_FAMILY)
-    off, _, _, _ = release_then_patch("family_2026_12_25")
+    off, _, _, _ = release_then_patch(FAMILY_2026_12_25)
     assert np.array_equal(old.samples.wheel_speed, off.samples.wheel_speed)
     assert np.array_equal(old.samples.tangential_force, off.samples.tangential_force)
     with pytest.raises(ParameterError) as err:
         controller_from_mapping({"type": "observer", "inertia": P.inertia, "release_ends_probe": 0.5})
     assert err.value.field == "controller.release_ends_probe"
+
+
+def test_the_defaults_of_2026_12_25_are_todays_but_the_observers_release_ends_probe():
+    """`family_2026_12_25` names the registered defaults of that day's figures (docs/control.md): a default changed
+    since is listed here, and one changed later needs a set of its own."""
+    for name in CONTROLLERS:
+        extra = {"inertia": P.inertia} if name == "observer" else {}
+        then = controller_from_mapping({"type": name, "defaults": FAMILY_2026_12_25, **extra}).params
+        now = controller_from_mapping({"type": name, **extra}).params
+        assert {k for k in now if then[k] != now[k]} == ({"release_ends_probe"} if name == "observer" else set())
 
 
 def test_the_observer_takes_no_t_hat_dip_for_a_slip_below_min_speed():

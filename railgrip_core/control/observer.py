@@ -196,16 +196,10 @@ class ObserverPeakSeeking(PerAxleController):
             "release_ends_probe": 0.0, "spin_excess": 0.1, "spin_mean_time": 0.5, "filter_time": 0.015,
             "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0, "low_speed_slip": 0.3,
             "low_speed_acceleration": 1.0},
-        # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25): the same but release_ends_probe off
-        FAMILY_2026_12_25: {"drop_fraction": 0.15, "min_drop": 800.0, "detection_window": 0.03,
-            "backoff_factor": 0.75, "force_backoff": 0.8, "dwell_backoff": 0.75, "detection_delay": 0.08,
-            "slip_force_ratio": 0.85, "probe_confirm_time": 0.15, "recut_force_backoff": 0.2, "hold_time": 0.2,
-            "spin_growth": 0.05, "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0,
-            "resume_fraction": 0.85, "probe_rate": 5000.0, "min_speed": 0.0, "dwell_fraction": 0.98,
-            "dwell_probe_rate": 15.0, "release_ends_probe": 0.0, "spin_excess": 0.1, "spin_mean_time": 0.5,
-            "filter_time": 0.015, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
-            "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
+    # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25): the values of 2026-12-19, release_ends_probe
+    # off as then (it was added with its off value in the snapshot)
+    DEFAULT_SETS[FAMILY_2026_12_25] = DEFAULT_SETS[FIRST_FAMILY]
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.filter_time), Derivative(self.settle_filter_time),

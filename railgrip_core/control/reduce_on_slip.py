@@ -148,14 +148,10 @@ class ReduceOnSlip(PerAxleController):
             "release_filter_time": 0.1, "recut_slip_acceleration": 0.0, "restore_fraction": 0.8,
             "slip_filter_time": 0.05, "slip_rate_from_rates": 0.0, "speed_filter_time": 0.0,
             "speed_tracking_time": 0.3, "low_speed": 0.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
-        # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25), the same as today's
-        FAMILY_2026_12_25: {"slip_acceleration_threshold": 1.0, "slip_speed_threshold": 0.1,
-            "slip_ratio_threshold": 0.045, "stable_slip_acceleration": 0.2, "update_interval": 0.05,
-            "reduction_factor": 0.8, "release_interval": 0.3, "release_multiplier": 1.02, "min_fraction": 0.025,
-            "release_slip_fraction": 0.5, "release_filter_time": 0.1, "recut_slip_acceleration": 0.0,
-            "restore_fraction": 0.8, "slip_filter_time": 0.05, "slip_rate_from_rates": 1.0, "speed_filter_time": 0.0,
-            "speed_tracking_time": 0.3, "low_speed": 0.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
+    # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25): those of 2026-12-19 with the slip
+    # acceleration from the rates
+    DEFAULT_SETS[FAMILY_2026_12_25] = {**DEFAULT_SETS[FIRST_FAMILY], "slip_rate_from_rates": 1.0}
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.slip_filter_time),

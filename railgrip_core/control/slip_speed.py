@@ -64,11 +64,9 @@ class SlipSpeed(Controller):
         FIRST_FAMILY: {"slip_ratio": 0.025, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
             "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
             "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
-        # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25), the same as today's
-        FAMILY_2026_12_25: {"slip_ratio": 0.025, "slip_speed_offset": 0.005, "kp": 200000.0, "ki": 2000000.0,
-            "tracking_time": 0.05, "speed_filter_time": 0.0, "speed_tracking_time": 0.3, "low_speed": 5.0,
-            "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
+    # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25): those of 2026-12-19, unchanged
+    DEFAULT_SETS[FAMILY_2026_12_25] = DEFAULT_SETS[FIRST_FAMILY]
 
     def reset(self) -> None:
         self._integral: list[float] | None = None
