@@ -52,7 +52,8 @@ Until the first slip the law passes the demand (it has no peak to remember yet).
 test is the shared low-speed one (low_speed.py) and a slip cuts to backoff_factor x the command.  The registered
 defaults are the whole-vehicle settings with the dwell and the low-speed start (the benchmark family's,
 docs/control.md); the named set `exact_sensor` is the law of the exact-sensor study (no dwell, every extra term
-off), `family_2026_12_25` the registered defaults before release_ends_probe.  The parameters are chosen on railgrip's model (docs/control.md), not taken from a source.
+off), `family_2026_12_25` the registered defaults before release_ends_probe.  The parameters are chosen on
+railgrip's model (docs/control.md), not taken from a source.
 """
 
 from __future__ import annotations
@@ -185,8 +186,7 @@ class ObserverPeakSeeking(PerAxleController):
             "spin_growth": 0.05, "settle_rate": 0.05, "settle_filter_time": 0.1, "recovery_rate": 20000.0,
             "resume_fraction": 0.95, "probe_rate": 200.0, "min_speed": 0.0, "dwell_fraction": 0.95,
             "dwell_probe_rate": 200.0, "release_ends_probe": 0.0, "spin_excess": 0.0, "spin_mean_time": 0.5,
-            "filter_time": 0.0,
-            "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
+            "filter_time": 0.0, "speed_filter_time": 0.0, "speed_tracking_time": 0.0, "low_speed": 0.0},
         # the registered defaults of the first recordings that named `family` (base.FIRST_FAMILY)
         FIRST_FAMILY: {"drop_fraction": 0.15, "min_drop": 800.0, "detection_window": 0.03, "backoff_factor": 0.75,
             "force_backoff": 0.8, "dwell_backoff": 0.75, "detection_delay": 0.08, "slip_force_ratio": 0.85,
