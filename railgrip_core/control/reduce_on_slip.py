@@ -58,8 +58,8 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from .base import (FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement, Param, PerAxleController,
-                   clip_traction, no_wheel_reading)
+from .base import (FAMILY_2026_12_25, FIRST_FAMILY, LEGACY_DEFAULTS, SPEED_FILTER, SPEED_TRACKING, Measurement,
+                   Param, PerAxleController, clip_traction, no_wheel_reading)
 from .low_speed import LOW_SPEED, LOW_SPEED_ACCELERATION, LOW_SPEED_SLIP, LowSpeedSlip
 from .signals import Derivative, LowPass, speed_reference_filter
 
@@ -149,6 +149,9 @@ class ReduceOnSlip(PerAxleController):
             "slip_filter_time": 0.05, "slip_rate_from_rates": 0.0, "speed_filter_time": 0.0,
             "speed_tracking_time": 0.3, "low_speed": 0.0, "low_speed_slip": 0.3, "low_speed_acceleration": 1.0},
     }
+    # the registered defaults of 2026-12-25 (base.FAMILY_2026_12_25): those of 2026-12-19 with the slip
+    # acceleration from the rates
+    DEFAULT_SETS[FAMILY_2026_12_25] = {**DEFAULT_SETS[FIRST_FAMILY], "slip_rate_from_rates": 1.0}
 
     def new_axle(self) -> "_AxleState":
         return _AxleState(Derivative(self.slip_filter_time),
