@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 
 def compile_in(namespace: dict, inlined, called, entries, borrowed=()) -> dict:
     """Compile a loop module's functions with numba in place: the PARTS, `inlined` (inlined into their
@@ -41,19 +43,23 @@ def compile_in(namespace: dict, inlined, called, entries, borrowed=()) -> dict:
 
 
 PARTS = ("drive_step", "book_step", "write_sample", "end_step")
+# the packed entries' parts: they return views or allocate, so they keep numba's reference counting
+MANAGED_PARTS = ("_block_sum", "_pairwise_sum", "packed_views", "packed_begin", "packed_end")
 _COMPILED_PARTS: dict = {}
 
 
 def compiled_parts() -> dict:
-    """{name: compiled} of this module's PARTS, compiled once in this module's own globals, through which they
-    call each other (`end_step` calls `write_sample`); a loop module puts them in its globals.  They only read
-    and write their callers' arrays: compiled without reference counts (`compile_in`'s `borrowed`)."""
+    """{name: compiled} of this module's PARTS and MANAGED_PARTS, compiled once in this module's own globals,
+    through which they call each other (`end_step` calls `write_sample`); a loop module puts them in its
+    globals.  PARTS only read and write their callers' arrays: compiled without reference counts
+    (`compile_in`'s `borrowed`)."""
     if not _COMPILED_PARTS:
         import numba
 
-        jit = numba.njit(cache=True, nogil=True, _nrt=False)
-        for name in PARTS:
-            globals()[name] = jit(globals()[name])
+        unmanaged = numba.njit(cache=True, nogil=True, _nrt=False)
+        managed = numba.njit(cache=True, nogil=True)
+        for name in PARTS + MANAGED_PARTS:
+            globals()[name] = (unmanaged if name in PARTS else managed)(globals()[name])
             _COMPILED_PARTS[name] = globals()[name]
     return _COMPILED_PARTS
 
@@ -160,3 +166,129 @@ def end_step(sv, applied, k, k_out, countdown, sample, steps_per_sample, record_
         k_out += 1
         countdown = steps_per_sample
     return countdown, k_out
+
+
+# --- a packed call: the loop's arrays in a few (Plant._run_loop) ---------------------------------------------
+
+# ints of a packed entry (`stick_loop.run_packed`, `single_axle_loop.run_single_packed`): what each slot holds
+# (Plant._run_loop fills them in this order)
+I_HAS_TRANSFER, I_RECORD, I_SAMPLE, I_STEPS_PER_SAMPLE, I_COUNTDOWN, I_K_OUT, I_K0, I_K1, I_STEP_BASE, \
+    I_FRESH, I_FIRST_STEP, I_DT_NS, I_SIZE = range(13)
+# floats of a packed entry
+S_MIN_SHARE, S_MIN_EDGE, S_SIMULTANEOUS, S_PERIOD, S_DT, S_SIZE = range(6)
+
+
+
+def packed_views(f, n):
+    """The parts of the work vector f (`stick_loop.work_layout`) a loop takes: (sv, drive torque, the period's
+    accumulators acc (3, n), the run's totals (2, n), T0s, T01s) as views."""
+    o = 0
+    sv = f[o:o + 3 + 4 * n]
+    o += 3 + 4 * n
+    drive_torque = f[o:o + n]
+    o += n
+    acc = f[o:o + 3 * n].reshape((3, n))
+    o += 3 * n
+    totals = f[o:o + 2 * n].reshape((2, n))
+    o += 2 * n
+    t0s = f[o:o + n]
+    o += n
+    t01s = f[o:o + n]
+    return sv, drive_torque, acc, totals, t0s, t01s
+
+
+def packed_begin(f, n, ints, out, demands, times):
+    """A packed call's start.  With ints[I_FRESH] (the first run of a call): the period accumulators are zeroed,
+    the demand rows of the samples and the sample times [ns] are written (`Plant.advance`'s
+    `demands[per - 1::per]` and `(first + per * (1..n)) * dt_ns`).  out (7, n_samples, N): wheel speed, wheel
+    angle, tangential force, adhesion force, slip velocity, applied torque, demand; times (n_samples,) int64."""
+    per = ints[I_STEPS_PER_SAMPLE]
+    if ints[I_FRESH] != 0:
+        for i in range(3 * n):
+            f[3 + 5 * n + i] = 0.0
+        for j in range(out.shape[1]):
+            for i in range(n):
+                out[6, j, i] = demands[(j + 1) * per - 1, i]
+            times[j] = (ints[I_FIRST_STEP] + per * (j + 1)) * ints[I_DT_NS]
+
+
+def packed_end(f, n, k, demands, applied, scal):
+    """A packed call's end: when the steps reached the end of the call (k == len(demands)), the call's drive
+    impulse dt * sum(max(applied, 0)) is added to the work vector's drive impulses with numpy's summation order
+    (`_pairwise_sum`), as `Plant.advance` adds it.  Returns whether it was added."""
+    n_steps = demands.shape[0]
+    if k != n_steps:
+        return False
+    drive_impulse = f[3 + 12 * n:3 + 13 * n]
+    dt = scal[S_DT]
+    column = np.empty(n_steps)
+    for i in range(n):
+        for j in range(n_steps):
+            m = applied[j, i]
+            column[j] = m if m > 0.0 or m != m else 0.0  # np.maximum(m, 0.0): nan stays, -0.0 is 0.0
+        drive_impulse[i] += dt * (0.0 + _pairwise_sum(column, 0, n_steps))
+    return True
+
+
+def _pairwise_sum(a, start, n):
+    """numpy's sum of a[start:start + n] (a contiguous float64 row): its pairwise summation, in its order
+    (halves at multiples of 8 down to blocks of at most 128, eight accumulators in a block; numpy's
+    loops_utils.h.src).  Compiled twin of `np.sum` on a row, held bit for bit by tests/test_advance_period.py.
+    The halving is walked with an explicit stack: numba's cache does not load recursive functions safely."""
+    if n <= 128:
+        return _block_sum(a, start, n)
+    starts = np.empty(64, dtype=np.int64)
+    sizes = np.empty(64, dtype=np.int64)
+    lefts = np.empty(64)
+    right_pending = np.zeros(64, dtype=np.bool_)  # the frame's left half is summed, into lefts
+    top = 0
+    starts[0], sizes[0] = start, n
+    while True:
+        m = sizes[top]
+        if m > 128:  # descend into the left half
+            half = m // 2
+            half -= half % 8
+            top += 1
+            starts[top], sizes[top], right_pending[top] = starts[top - 1], half, False
+            continue
+        result = _block_sum(a, starts[top], m)
+        while True:  # hand the result up
+            if top == 0:
+                return result
+            top -= 1
+            if not right_pending[top]:  # it was the left half: now the right one
+                lefts[top] = result
+                right_pending[top] = True
+                half = sizes[top] // 2
+                half -= half % 8
+                top += 1
+                starts[top], sizes[top], right_pending[top] = starts[top - 1] + half, sizes[top - 1] - half, False
+                break
+            result = lefts[top] + result  # both halves summed
+
+
+def _block_sum(a, start, n):
+    """numpy's pairwise_sum for n <= 128: sequential below 8, else eight accumulators and the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(start, start + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[start + i]
+        r1 += a[start + i + 1]
+        r2 += a[start + i + 2]
+        r3 += a[start + i + 3]
+        r4 += a[start + i + 4]
+        r5 += a[start + i + 5]
+        r6 += a[start + i + 6]
+        r7 += a[start + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[start + i]
+        i += 1
+    return res

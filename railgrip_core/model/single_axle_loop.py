@@ -29,7 +29,9 @@ import math
 
 import numpy as np
 
-from .loop_parts import book_step, compile_in, drive_step, end_step
+from .loop_parts import (I_COUNTDOWN, I_HAS_TRANSFER, I_K0, I_K1, I_K_OUT, I_RECORD, I_SAMPLE, I_STEP_BASE,
+                         I_STEPS_PER_SAMPLE, S_MIN_EDGE, S_MIN_SHARE, S_PERIOD, S_SIMULTANEOUS, book_step,
+                         compile_in, drive_step, end_step, packed_begin, packed_end, packed_views)
 from .rootfind import illinois_bracket
 from .solver import _coulomb, release
 
@@ -48,13 +50,20 @@ def _build() -> dict:
                                                    "_speeds", "_stick_force"),
                                called=("_moving_onset_time", "_onset_fraction", "_general_step", "_fast_stick",
                                        "run_single_axle"),
-                               entries=("run_single_axle",))
+                               entries=("run_single_axle", "run_single_packed"))
     return _COMPILED
 
 
 def compiled():
     """The compiled `run_single_axle`, or None when numba is not installed or RAILGRIP_NUMBA=0."""
     return _build().get("run_single_axle")
+
+
+def packed(loop):
+    """The compiled `run_single_packed` if `loop` is the compiled `run_single_axle`, else None
+    (`stick_loop.packed`)."""
+    table = _build()
+    return table.get("run_single_packed") if loop is not None and loop is table.get("run_single_axle") else None
 
 
 # --- solver.py's step on one axle ------------------------------------------------------------------------------
@@ -309,3 +318,20 @@ def run_single_axle(axles, body, sv, demands, applied, drive, drive_torque, t0s,
                                     totals, out_w, out_T, out_angle, out_M, out_adhesion, out_slip, out_flags,
                                     out_v, out_x)
     return k1, countdown, k_out, n_onsets
+
+
+def run_single_packed(axles, body, axc, drive, transfer, f, ints, scal, demands, applied, step_angle, out, out_vx,
+                      out_flags, onset_buf, times):
+    """`run_single_axle` over `Plant`'s packed arrays, as `stick_loop.run_packed` runs `run_sticking`: one
+    call of 16 arguments instead of 39 (numba checks each argument's type at a call from Python, so the live
+    loop's one-period call costs about half)."""
+    n = axles.shape[0]
+    sv, drive_torque, acc, totals, t0s, t01s = packed_views(f, n)
+    packed_begin(f, n, ints, out, demands, times)
+    k, countdown, k_out, n_onsets = run_single_axle(
+        axles, body, sv, demands, applied, drive, drive_torque, t0s, transfer, ints[I_HAS_TRANSFER] != 0,
+        scal[S_MIN_SHARE], scal[S_MIN_EDGE], step_angle, ints[I_RECORD] != 0, out[0], out[2], out[1], out[5],
+        out[3], out[4], out_vx[0], out_vx[1], ints[I_SAMPLE] != 0, ints[I_STEPS_PER_SAMPLE], ints[I_COUNTDOWN],
+        ints[I_K_OUT], ints[I_K0], ints[I_K1], True, axc, t01s, scal[S_SIMULTANEOUS], scal[S_PERIOD],
+        ints[I_STEP_BASE], acc, totals, out_flags, onset_buf, 0)
+    return k, countdown, k_out, n_onsets, packed_end(f, n, k, demands, applied, scal)

@@ -28,7 +28,10 @@ import os
 import numpy as np
 
 from . import loop_parts
-from .loop_parts import book_step, drive_step, end_step
+from .loop_parts import (I_COUNTDOWN, I_DT_NS, I_FIRST_STEP, I_FRESH, I_HAS_TRANSFER, I_K0, I_K1, I_K_OUT,  # noqa: F401
+                         I_RECORD, I_SAMPLE, I_SIZE, I_STEP_BASE, I_STEPS_PER_SAMPLE, S_DT, S_MIN_EDGE,  # (the slots: Plant's)
+                         S_MIN_SHARE, S_PERIOD, S_SIMULTANEOUS, S_SIZE, _pairwise_sum, book_step, drive_step,
+                         end_step, packed_begin, packed_end, packed_views)
 from .rootfind import illinois_bracket
 
 _COMPILED = None  # {name: compiled function} once built; {} when numba is missing or switched off
@@ -47,7 +50,7 @@ def _build() -> dict:
             globals().update(loop_parts.compiled_parts())  # the parts it shares with the other laws' loops
             # the helpers first: the compiled callers resolve them through this module's globals
             for name in ("illinois_bracket", "_limit", "_effort", "_rates", "_solve_moving", "_end_state", "_gap", "_onset", "slip_step",
-                         "_stick_closed_form", "run_sticking", "_block_sum", "_pairwise_sum"):
+                         "_stick_closed_form", "run_sticking"):
                 globals()[name] = jit(globals()[name])
             _COMPILED = {"run_sticking": globals()["run_sticking"], "slip_step": globals()["slip_step"],
                          "run_packed": jit(run_packed)}
@@ -60,9 +63,15 @@ def compiled():
 
 
 def packed(loop):
-    """The compiled `run_packed` if `loop` is the compiled `run_sticking` (the loop it calls), else None."""
+    """The packed entry of a compiled loop (the same arguments, `Plant._run_loop`'s few arrays): `run_packed`
+    for `run_sticking`, `single_axle_loop.run_single_packed` for `run_single_axle`; None for another loop."""
+    if loop is None:
+        return None
     table = _build()
-    return table.get("run_packed") if loop is not None and loop is table.get("run_sticking") else None
+    if loop is table.get("run_sticking"):
+        return table.get("run_packed")
+    from . import single_axle_loop
+    return single_axle_loop.packed(loop)
 
 
 def compiled_slip_step():
@@ -524,127 +533,18 @@ def work_layout(n_axles: int) -> dict:
     return layout
 
 
-# ints of `run_packed`: what each slot holds (Plant._run_loop fills them in this order)
-I_HAS_TRANSFER, I_RECORD, I_SAMPLE, I_STEPS_PER_SAMPLE, I_COUNTDOWN, I_K_OUT, I_K0, I_K1, I_STEP_BASE, \
-    I_FRESH, I_FIRST_STEP, I_DT_NS, I_SIZE = range(13)
-# floats of `run_packed`
-S_MIN_SHARE, S_MIN_EDGE, S_SIMULTANEOUS, S_PERIOD, S_DT, S_SIZE = range(6)
-
-
 def run_packed(axles, body, axc, drive, transfer, f, ints, scal, demands, applied, step_angle, out, out_vx,
                out_flags, onset_buf, times):
-    """`run_sticking` over `Plant`'s packed arrays; returns what it returns, plus whether the call's drive
-    impulse was added (see below).
-
-    f: the work vector of `work_layout`; ints, scal: the slots I_*, S_* above; out (7, n_samples, N): wheel
-    speed, wheel angle, tangential force, adhesion force, slip velocity, applied torque, demand; out_vx
-    (2, n_samples): v, x; times (n_samples,) int64.
-    With ints[I_FRESH] (the first run of a call): the period accumulators are zeroed, the demand rows of the
-    samples and the sample times [ns] are written (`Plant.advance`'s `demands[per - 1::per]` and
-    `(first + per * (1..n)) * dt_ns`).  When the steps reach the end of the call (k1 == len(demands)), the
-    call's drive impulse dt * sum(max(applied, 0)) is added to drive_impulse with numpy's summation order
-    (`_pairwise_sum`), as `Plant.advance` adds it."""
+    """`run_sticking` over `Plant`'s packed arrays (`loop_parts.packed_views`, the slots I_*, S_* there);
+    returns what it returns, plus whether the call's drive impulse was added (`loop_parts.packed_end`)."""
     n = axles.shape[0]
-    o = 0
-    sv = f[o:o + 3 + 4 * n]
-    o += 3 + 4 * n
-    drive_torque = f[o:o + n]
-    o += n
-    acc = f[o:o + 3 * n].reshape((3, n))
-    o += 3 * n
-    totals = f[o:o + 2 * n].reshape((2, n))
-    o += 2 * n
-    t0s = f[o:o + n]
-    o += n
-    t01s = f[o:o + n]
-    o += n
-    drive_impulse = f[o:o + n]
+    sv, drive_torque, acc, totals, t0s, t01s = packed_views(f, n)
+    packed_begin(f, n, ints, out, demands, times)
     per = ints[I_STEPS_PER_SAMPLE]
-    n_steps = demands.shape[0]
-    if ints[I_FRESH] != 0:
-        for i in range(3 * n):
-            f[3 + 5 * n + i] = 0.0
-        for j in range(out.shape[1]):
-            for i in range(n):
-                out[6, j, i] = demands[(j + 1) * per - 1, i]
-            times[j] = (ints[I_FIRST_STEP] + per * (j + 1)) * ints[I_DT_NS]
     k, countdown, k_out, n_onsets = run_sticking(
         axles, body, sv, demands, applied, drive, drive_torque, t0s, transfer, ints[I_HAS_TRANSFER] != 0,
         scal[S_MIN_SHARE], scal[S_MIN_EDGE], step_angle, ints[I_RECORD] != 0, out[0], out[2], out[1], out[5],
         out[3], out[4], out_vx[0], out_vx[1], ints[I_SAMPLE] != 0, per, ints[I_COUNTDOWN], ints[I_K_OUT],
         ints[I_K0], ints[I_K1], True, axc, t01s, scal[S_SIMULTANEOUS], scal[S_PERIOD], ints[I_STEP_BASE], acc,
         totals, out_flags, onset_buf, 0)
-    impulse = k == n_steps
-    if impulse:
-        dt = scal[S_DT]
-        column = np.empty(n_steps)
-        for i in range(n):
-            for j in range(n_steps):
-                m = applied[j, i]
-                column[j] = m if m > 0.0 or m != m else 0.0  # np.maximum(m, 0.0): nan stays, -0.0 is 0.0
-            drive_impulse[i] += dt * (0.0 + _pairwise_sum(column, 0, n_steps))
-    return k, countdown, k_out, n_onsets, impulse
-
-
-def _pairwise_sum(a, start, n):
-    """numpy's sum of a[start:start + n] (a contiguous float64 row): its pairwise summation, in its order
-    (halves at multiples of 8 down to blocks of at most 128, eight accumulators in a block; numpy's
-    loops_utils.h.src).  Compiled twin of `np.sum` on a row, held bit for bit by tests/test_advance_period.py.
-    The halving is walked with an explicit stack: numba's cache does not load recursive functions safely."""
-    if n <= 128:
-        return _block_sum(a, start, n)
-    starts = np.empty(64, dtype=np.int64)
-    sizes = np.empty(64, dtype=np.int64)
-    lefts = np.empty(64)
-    right_pending = np.zeros(64, dtype=np.bool_)  # the frame's left half is summed, into lefts
-    top = 0
-    starts[0], sizes[0] = start, n
-    while True:
-        m = sizes[top]
-        if m > 128:  # descend into the left half
-            half = m // 2
-            half -= half % 8
-            top += 1
-            starts[top], sizes[top], right_pending[top] = starts[top - 1], half, False
-            continue
-        result = _block_sum(a, starts[top], m)
-        while True:  # hand the result up
-            if top == 0:
-                return result
-            top -= 1
-            if not right_pending[top]:  # it was the left half: now the right one
-                lefts[top] = result
-                right_pending[top] = True
-                half = sizes[top] // 2
-                half -= half % 8
-                top += 1
-                starts[top], sizes[top], right_pending[top] = starts[top - 1] + half, sizes[top - 1] - half, False
-                break
-            result = lefts[top] + result  # both halves summed
-
-
-def _block_sum(a, start, n):
-    """numpy's pairwise_sum for n <= 128: sequential below 8, else eight accumulators and the rest."""
-    if n < 8:
-        res = 0.0
-        for i in range(start, start + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
-    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
-    i = 8
-    while i < n - (n % 8):
-        r0 += a[start + i]
-        r1 += a[start + i + 1]
-        r2 += a[start + i + 2]
-        r3 += a[start + i + 3]
-        r4 += a[start + i + 4]
-        r5 += a[start + i + 5]
-        r6 += a[start + i + 6]
-        r7 += a[start + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[start + i]
-        i += 1
-    return res
+    return k, countdown, k_out, n_onsets, packed_end(f, n, k, demands, applied, scal)
