@@ -5,6 +5,7 @@ reference (the control scenarios' sensors), and a single-axle vehicle."""
 
 from __future__ import annotations
 
+import copy
 import hashlib
 from pathlib import Path
 
@@ -120,6 +121,62 @@ def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_
     _same_samples(VehicleSamples.concat(parts), expected)
     assert _counters(plant) == _counters(reference)
     assert plant.position > 20.0 and Plant.use_compiled
+
+
+@pytest.mark.parametrize("case", sorted(RECORDED))
+def test_advance_period_gives_advances_bits_every_period(case):
+    """`Plant.advance_period` (the live loop's call: the plant's kept arrays) against `advance` on a second
+    plant, every field's bits every period and the counters, on the recorded cases (sensors on and off); the
+    periods in which Python takes a step go through `advance` after the compiled run is undone, and the run
+    has both kinds."""
+    scenario, seconds = _scenario(case)
+    reference, plant = make_plant(scenario), make_plant(scenario)
+    per = scenario.steps_per_sample
+    n_periods = int(round(seconds * scenario.publish_rate))
+    demands = scenario.demands(n_periods * per, plant.dt)
+    whole = []
+    plant_advance = plant.advance
+
+    def counted(*args):
+        whole.append(plant.step_count)
+        return plant_advance(*args)
+
+    plant.advance = counted
+    parts = []
+    for k in range(n_periods):
+        block = demands[k * per:(k + 1) * per]
+        expected = reference.advance(block, per)
+        got = plant.advance_period(block)
+        _same_samples(got, expected)
+        parts.append(copy.deepcopy(got))  # the next call writes over `got`
+    assert _counters(plant) == _counters(reference)
+    assert list(plant.drive_impulse) == list(reference.drive_impulse)
+    assert _digest(VehicleSamples.concat(parts), plant) == RECORDED[case]
+    from railgrip_core.model import stick_loop
+    if stick_loop.compiled() is not None:
+        assert 0 < len(whole) < n_periods / 2  # mostly the kept arrays, some periods through `advance`
+
+
+def test_advance_period_without_the_compiled_loop_and_switching_keeps_the_bits(monkeypatch):
+    """`advance_period` with the Python path (every call through `advance`) and switching paths every few
+    calls is the compiled run of `advance`."""
+    scenario, _ = _scenario("wet_patch")
+    per = scenario.steps_per_sample
+    n_periods = 7000  # the leading axle crosses the patch's edge
+    reference = make_plant(scenario)
+    demands = scenario.demands(n_periods * per, reference.dt)
+    expected = reference.advance(demands, per)
+    plant = make_plant(scenario)
+    parts = []
+    for k in range(n_periods):
+        monkeypatch.setattr(plant, "use_compiled", (k // 3) % 4 != 0)
+        parts.append(copy.deepcopy(plant.advance_period(demands[k * per:(k + 1) * per])))
+        if k % 5 == 0:
+            assert plant.state.vehicle_speed > 0.0  # a read between calls
+    _same_samples(VehicleSamples.concat(parts), expected)
+    assert _counters(plant) == _counters(reference)
+    with pytest.raises(ValueError, match="columns"):
+        plant.advance_period(np.zeros((per, plant.n_axles + 1)))
 
 
 def test_the_compiled_drive_impulse_sum_is_numpys_sum():

@@ -490,6 +490,82 @@ class Plant:
             self.onset_times[int(axle)].append(t)
         return k, countdown, k_out, impulse
 
+    def advance_period(self, demands) -> VehicleSamples:
+        """`advance(demands, len(demands))`, the same bits: one publish period of len(demands) physics steps
+        (demands: (n_steps, N) [N·m]), for a loop that calls once per period (the live node).  A period the
+        compiled loop takes whole runs through it with arrays the plant keeps between calls (the samples, the
+        applied torques, the loop's slots), so a call is little more than the compiled loop's own; a period in
+        which Python must take a step (a stop, a Coulomb slide, a track edge), or a plant without the compiled
+        loop, goes through `advance`: the compiled run is undone first (its work vector restored) and the
+        period taken again from the same state.  The samples returned are overwritten by the next call."""
+        demands = np.asarray(demands, dtype=float)
+        if demands.ndim == 1:
+            demands = demands[:, None]
+        kernels = self._kernels()
+        if kernels is None or self._loop_dirty:  # no compiled loop, or Python changed the state since
+            return self.advance(demands, len(demands))
+        w = self._loop_work(kernels)
+        packed = w["packed"]
+        if packed is None or w["grips"] is not self._grips:
+            return self.advance(demands, len(demands))
+        p = self._period_work(w, demands.shape)
+        f, saved, ints, scal = w["f"], p["saved"], p["ints"], p["scal"]
+        first = self.step_count
+        ints[stick_loop.I_STEP_BASE] = ints[stick_loop.I_FIRST_STEP] = first
+        scal[stick_loop.S_MIN_EDGE] = self._min_edge
+        np.copyto(p["applied"], demands)  # the compiled loop writes the drive's output over it
+        np.copyto(saved, f)
+        p["flags"].fill(0)  # the loop only sets an axle's flag (`advance`'s are zeros)
+        out, out_vx, times = p["out"], p["out_vx"], p["times"]
+        k, _, _, n_onsets, _ = packed(w["axles"], w["body"], w["axc"], w["drive"], w["transfer"], f, ints, scal,
+                                      demands, p["applied"], p["step_angle"], out, out_vx, p["flags"],
+                                      w["onset_buf"], times)
+        if k < len(demands):  # Python takes a step of this period: the whole period through `advance`
+            np.copyto(f, saved)
+            return self.advance(demands, len(demands))
+        self.step_count = first + len(demands)
+        self._stale = True
+        if n_onsets:
+            for axle, t in w["onset_buf"][:n_onsets].tolist():
+                self.onset_times[int(axle)].append(t)
+        sensors = self._sensors
+        if sensors is None:
+            return p["samples"]
+        tooth = p["tooth"]
+        exact = p["exact"]
+        readings = sensors.measure_block(((first + p["steps"]) * self.dt_ns) * 1e-9 if tooth else None,
+                                         p["step_angle"] if tooth else None, times * 1e-9, out[0], out_vx[0],
+                                         dict(zip(EXACT_FIELDS, exact)))
+        return VehicleSamples.of(readings, exact)
+
+    def _period_work(self, w, shape: tuple[int, int]) -> dict:
+        """`advance_period`'s arrays for demands of `shape` (n_steps, N), kept with the compiled loop's (`w`)."""
+        p = w.get("period")
+        if p is not None and p["shape"] == shape:
+            return p
+        n, N = shape
+        if N != self.n_axles:
+            raise ValueError(f"demands have {N} columns; the vehicle has {self.n_axles} axles")
+        if n <= 0:
+            raise ValueError(f"a period must have at least one step, got {n}")
+        tooth = self._sensors is not None and bool(self._sensors.wheels)
+        out = np.empty((7, 1, N))  # as `advance` lays them out (stick_loop.run_packed)
+        out_vx = np.empty((2, 1))
+        flags = np.zeros((1, N), dtype=np.uint8)
+        times = np.empty(1, dtype=np.int64)
+        exact = (times, out_vx[0], out_vx[1], out[0], out[1], out[2], out[3], out[4], flags, out[5], out[6])
+        # the slots stick_loop.I_* and S_*, in their order, as `_run_loop` fills them for a fresh call of one
+        # period; `advance_period` sets the step (I_STEP_BASE, I_FIRST_STEP) and the next edge (S_MIN_EDGE)
+        ints = np.array((self._load_transfer is not None, tooth, True, n, n, 0, 0, n, 0, True, 0, self.dt_ns),
+                        dtype=np.int64)
+        scal = np.array((MIN_LOAD_SHARE, self._min_edge, SIMULTANEOUS, n * self.dt, self.dt))
+        p = w["period"] = {
+            "shape": shape, "tooth": tooth, "out": out, "out_vx": out_vx, "flags": flags, "times": times,
+            "exact": exact, "ints": ints, "scal": scal, "applied": np.empty((n, N)), "saved": np.empty_like(w["f"]),
+            "step_angle": np.empty((n, N)) if tooth else w["no_angles"], "steps": np.arange(1, n + 1),
+            "samples": VehicleSamples.of(None, exact)}
+        return p
+
     def advance(self, demands, steps_per_sample: int) -> VehicleSamples:
         """Run len(demands) physics steps (demands: (n_steps, N) axle torque demand per step [N·m]), sampling
         every `steps_per_sample` steps; the number of steps must be a multiple of it."""
