@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections import deque
 
-from railgrip_core.model.command_rule import clamp, hold_then_ramp, ramp_drop
+from railgrip_core.model.command_rule import clamp, hold_then_ramp, holds, ramp_drop
 
 from .conversions import SequenceGaps
 
@@ -67,6 +67,15 @@ class AxleCommand:
         self.cmd = value
         self.time_ns = t_ns
         self.timed_out = False
+
+    def held(self, n: int, first_ns: int, dt_ns: int, limit: float, timeout_ns: int) -> float | None:
+        """The torque of every one of the next n physics steps from sim time `first_ns` when the held command
+        holds over all of them (`command_rule.holds`: no timeout among them): the command clamped to `limit`,
+        what `torques` gives each step then; None otherwise (`torques` gives the ramp)."""
+        if not holds(self.time_ns, first_ns, n, dt_ns, timeout_ns):
+            return None
+        self.applied = torque = clamp(self.cmd, limit)
+        return torque
 
     def torques(self, n: int, first_ns: int, dt_ns: int, dt: float, limit: float, timeout_ns: int,
                 ramp_rate: float, warn) -> list[float]:

@@ -600,6 +600,7 @@ class SimNode(Node):
         bag = self.sink
         channels = [bag.channel(topic) for topic in topics] if bag else []
         encoder = None  # built from the first period's samples (their sizes)
+        block = np.empty((self._per, len(self._axles)))  # a vehicle's demands of a period (`_demand_block`)
         # Only the topics that have a subscriber are published, looked up every _POLL_REFRESH: a message of a
         # volatile topic no reader has matched yet reaches no one (DDS keeps it in the writer's history only),
         # and each publish cost ~7 us of the tick, most of them on topics nobody reads (bench/RESULTS.md).  A
@@ -681,11 +682,10 @@ class SimNode(Node):
                         value = axle.queue.popleft()
                         if value is not None:
                             axle.hold(value, self.sim.time_ns)
-                torques = self._torques(self._per)
-                if vehicle:  # (steps, axles), C order: one array call, not numpy's column_stack per axle
-                    out = self.sim.advance(np.array(torques).T.copy(), self._per)
+                if vehicle:  # the period's (steps, axles) demands in one kept array, stepped with kept arrays
+                    out = self.sim.advance_period(self._demand_block(block))
                 else:
-                    out = self.sim.advance(torques[0], self._per)
+                    out = self.sim.advance(self._torques(self._per)[0], self._per)
             c2 = cpu()
             waiting_start = False
             tick += 1
@@ -744,6 +744,30 @@ class SimNode(Node):
         for axle in self._axles:
             axle.unused = False
         return out
+
+    def _demand_block(self, block: np.ndarray) -> np.ndarray:
+        """`block` (steps, axles) filled with `_torques(len(block))` as columns, the same values: an axle whose
+        held command holds over the whole period (no timeout ramp in it, AxleCommand.held) fills its column
+        with one value, all such axles in one assignment."""
+        s = self.settings
+        n = len(block)
+        timeout_ns = int(round(float(s["command_timeout"]) * 1e9))
+        limit = float(s["max_torque"])
+        first, dt_ns = self.sim.time_ns, self.sim.dt_ns
+        row = [axle.held(n, first, dt_ns, limit, timeout_ns) for axle in self._axles]
+        ramps = [i for i, torque in enumerate(row) if torque is None]
+        if ramps:
+            ramp, dt, warn = float(s["timeout_ramp_rate"]), self.sim.dt, self.get_logger().warning
+            for i in ramps:
+                row[i] = 0.0
+            block[:] = row
+            for i in ramps:
+                block[:, i] = self._axles[i].torques(n, first, dt_ns, dt, limit, timeout_ns, ramp, warn)
+        else:
+            block[:] = row
+        for axle in self._axles:
+            axle.unused = False
+        return block
 
     def _publish_clock(self, t_ns: int) -> None:
         self._clock_pub.publish(cdr.encode_clock(t_ns))  # recorded with the sample (recording.write_sample)

@@ -56,6 +56,12 @@ def is_late(t_ns: int, since_ns: int, timeout_ns: int) -> bool:
     return timeout_ns > 0 and t_ns - since_ns >= timeout_ns
 
 
+def holds(since_ns: int | None, first_ns: int, n: int, dt_ns: int, timeout_ns: int) -> bool:
+    """Rules 3 and 4: the held command given at `since_ns` (None: no command yet) holds over all n physics steps
+    from sim time `first_ns` [ns] (steps of dt_ns): the last of them starts before the timeout (0 = never)."""
+    return since_ns is None or timeout_ns <= 0 or first_ns + n * dt_ns - since_ns < timeout_ns
+
+
 def hold_then_ramp(cmd: float, since_ns: int | None, previous: float, first_ns: int, n: int, dt_ns: int,
                    timeout_ns: int, drop: float, on_timeout: Callable[[int, float], None] | None = None
                    ) -> list[float]:
@@ -63,7 +69,7 @@ def hold_then_ramp(cmd: float, since_ns: int | None, previous: float, first_ns: 
     for the held command `cmd` [N·m] (clamped already) given at `since_ns` (None: no command yet, cmd holds),
     `previous` the torque of the step before [N·m].  `on_timeout(i, torque)` is called at the first late step i
     with the torque it ramps from."""
-    if since_ns is None or timeout_ns <= 0 or first_ns + n * dt_ns - since_ns < timeout_ns:
+    if holds(since_ns, first_ns, n, dt_ns, timeout_ns):
         return [cmd] * n
     out = []
     m = previous
