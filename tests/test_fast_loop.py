@@ -70,6 +70,28 @@ def test_sensors_of_four_axles_read_the_same_bits_compiled_and_not():
     assert all(np.array_equal(a, b) for a, b in zip(*out))
 
 
+def test_sensors_switching_between_the_all_wheel_kernel_and_the_numpy_path_keep_the_bits():
+    """The wheels' states live in one array while the compiled all-wheel block takes them and go back to each
+    wheel for its numpy path: switching every few blocks reads what the numpy path alone reads."""
+    _compiled_or_skip()
+    rng = np.random.default_rng(5)
+    dt, n, per = 1e-4, 6000, 10
+    t = np.arange(1, n + 1) * dt
+    angles = np.column_stack([_angles(rng, n, dt) for _ in range(3)])
+    out = []
+    for switching in (True, False):
+        sensors = Sensors(SensorSpec(pulses_per_rev=60, speed_noise=0.01, seed=4), 3)
+        blocks = []
+        for j, s in enumerate(range(0, n, per)):
+            for w in sensors.wheels:
+                w.use_compiled = switching and (j // 3) % 2 == 0
+            blocks.append(sensors.measure_block(t[s:s + per], angles[s:s + per], t[s + per - 1:s + per],
+                                                np.zeros((1, 3)), np.ones(1)))
+        out.append([np.concatenate([b[i] for b in blocks]) for i in (0, 1)])
+    assert all(np.array_equal(a, b) for a, b in zip(*out))
+    assert (out[1][0] > 0.0).any()
+
+
 def test_the_demand_at_all_instants_at_once_equals_one_at_a_time():
     profile = TorqueProfile.from_pairs([[0.0, 0.0], [0.5, 16000.0], [3.0, 16000.0], [3.0, 2000.0], [7.3, 21000.0]])
     demand = profile_demand(profile, 1.0 / 200.0)

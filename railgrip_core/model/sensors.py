@@ -50,6 +50,7 @@ import numpy as np
 
 from ..errors import ParameterError, ScenarioError
 from .parsing import as_float, checked_mapping
+from . import tooth_loop
 from .tooth_loop import compiled as compiled_block
 
 DEFAULT_TIMEOUT = 1.0  # [s] no edge for this long: the wheel reads 0 (0.063 rad/s at 100 pulses)
@@ -284,11 +285,35 @@ class Sensors:
         self.wheels = [ToothWheel(spec.pulses_per_rev, spec.timeout, initial_time, float(a)) for a in angles] \
             if spec.pulses_per_rev > 0 else []
         self.reference = SpeedReference(spec)
+        # the wheels' states as rows of one array (tooth_loop.STATE_*) while the compiled all-wheel block
+        # (`tooth_loop.tooth_blocks`) takes them; None: each ToothWheel holds its own (`_unpack`)
+        self._packed = None
 
     def reset(self) -> None:
+        self._packed = None
         for wheel in self.wheels:
             wheel.reset()
         self.reference.reset()
+
+    def _pack(self) -> np.ndarray:
+        """The wheels' states as `tooth_loop.tooth_blocks` takes them (kept until `_unpack`)."""
+        if self._packed is None:
+            state = np.zeros((len(self.wheels), tooth_loop.STATE_SIZE))
+            for row, w in zip(state, self.wheels):
+                row[:tooth_loop.STATE_EDGES] = (w._t, w._angle, w._k, len(w._edges))
+                row[tooth_loop.STATE_EDGES:tooth_loop.STATE_EDGES + len(w._edges)] = w._edges
+            self._packed = state
+            self._kept = np.empty(2)
+        return self._packed
+
+    def _unpack(self) -> None:
+        """Each wheel's state back from the packed rows, for the wheels' own paths."""
+        if self._packed is not None:
+            for row, w in zip(self._packed.tolist(), self.wheels):
+                w._t, w._angle, w._k = row[tooth_loop.STATE_T], row[tooth_loop.STATE_ANGLE], int(row[tooth_loop.STATE_K])
+                n_edges = int(row[tooth_loop.STATE_N_EDGES])
+                w._edges = np.array(row[tooth_loop.STATE_EDGES:tooth_loop.STATE_EDGES + n_edges])
+            self._packed = None
 
     def measure_block(self, step_t: np.ndarray, step_angle: np.ndarray, sample_t: np.ndarray,
                       wheel_speed: np.ndarray, vehicle_speed: np.ndarray,
@@ -310,9 +335,10 @@ class Sensors:
             if len(sample_t) and (not len(step_t) or sample_t[-1] > step_t[-1]):
                 raise ValueError("`sample_t` must not pass the block's last step time")
             wheel = np.empty((len(sample_t), len(self.wheels)))
-            for k, w in enumerate(self.wheels):
-                w.compiled_block(kernel, step_t, step_angle[:, k], sample_t, wheel[:, k])
+            tooth_loop.compiled_wheels()(self.wheels[0].pitch, self.wheels[0].timeout, self._pack(), step_t,
+                                         step_angle, sample_t, wheel, self._kept)
         elif self.wheels:
+            self._unpack()
             step_angle = np.asarray(step_angle, dtype=float)
             wheel = np.column_stack([w.measure_block(step_t, step_angle[:, k], sample_t)
                                      for k, w in enumerate(self.wheels)])

@@ -19,11 +19,14 @@ import os
 
 import numpy as np
 
-_COMPILED = None  # the compiled `tooth_block` once built; False when numba is missing or switched off
+_COMPILED = None  # the compiled (`tooth_block`, `tooth_blocks`) once built; False when numba is missing or off
+
+#: the columns of `tooth_blocks`' state, one row per wheel: ToothWheel's (t, angle, k, edges) with the count
+#: of the kept edge times (0-2) and the times themselves; k as a float (an edge count, exact below 2**53)
+STATE_T, STATE_ANGLE, STATE_K, STATE_N_EDGES, STATE_EDGES, STATE_SIZE = 0, 1, 2, 3, 4, 6
 
 
-def compiled():
-    """The compiled `tooth_block`, or None when numba is not installed or RAILGRIP_NUMBA=0."""
+def _build():
     global _COMPILED
     if _COMPILED is None:
         _COMPILED = False
@@ -32,8 +35,39 @@ def compiled():
                 import numba
             except ImportError:
                 return None
-            _COMPILED = numba.njit(cache=True, nogil=True, error_model="numpy")(tooth_block)  # x/0 = inf as numpy
+            jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # x/0 = inf as numpy
+            globals()["tooth_block"] = jit(tooth_block)  # what the compiled `tooth_blocks` calls
+            _COMPILED = (globals()["tooth_block"], jit(tooth_blocks))
     return _COMPILED or None
+
+
+def compiled():
+    """The compiled `tooth_block`, or None when numba is not installed or RAILGRIP_NUMBA=0."""
+    built = _build()
+    return built[0] if built else None
+
+
+def compiled_wheels():
+    """The compiled `tooth_blocks`, or None when numba is not installed or RAILGRIP_NUMBA=0."""
+    built = _build()
+    return built[1] if built else None
+
+
+def tooth_blocks(pitch, timeout, state, step_t, step_angle, sample_t, out, kept_edges):
+    """`tooth_block` of every wheel of a vehicle in one call, wheel i on column i: state (N, STATE_SIZE) the
+    wheels' states (rows as STATE_* say), updated in place; step_angle (n, N) [rad] at step_t (n,) [s]; out
+    (m, N) receives the readings [rad/s] at sample_t (m,) [s]; kept_edges (2,) scratch."""
+    for i in range(state.shape[0]):
+        n_edges = int(state[i, STATE_N_EDGES])
+        t, angle, k, n_kept = tooth_block(pitch, timeout, state[i, STATE_T], state[i, STATE_ANGLE],
+                                          int(state[i, STATE_K]), state[i, STATE_EDGES:STATE_EDGES + n_edges],
+                                          step_t, step_angle[:, i], sample_t, out[:, i], kept_edges)
+        state[i, STATE_T] = t
+        state[i, STATE_ANGLE] = angle
+        state[i, STATE_K] = k
+        state[i, STATE_N_EDGES] = n_kept
+        for e in range(n_kept):
+            state[i, STATE_EDGES + e] = kept_edges[e]
 
 
 def tooth_block(pitch, timeout, t_prev, angle_prev, k_prev, edges, step_t, step_angle, sample_t, out, kept_edges):
