@@ -611,7 +611,7 @@ class SimNode(Node):
         # periods (its publication sequence number, antislip_node.run_lockstep), which a message skipped before
         # its reader was looked up would shift.  The first tick after a wait looks again (a reader may have come
         # while the loop waited).
-        matched, look_again = publish_order, 0.0
+        matched, look_again = [(pubs[i], i) for i in publish_order], 0.0
         always = {len(pubs) - 1} | {i for i, topic in enumerate(topics) if f"/{SENSORS_PREFIX}" in topic}
         next_diag = time.monotonic()
         anchor_wall = anchor_tick = tick = 0
@@ -695,13 +695,13 @@ class SimNode(Node):
                                   else (None, None))
                 encoder = PeriodEncoder(layout, out, frame, offsets)
             slipped = int(out.slipped[0].any()) if vehicle else int(out.slipped[0])
-            payloads = encoder.encode(out, 0)
+            encoder.fill(out, 0)  # the bag's frame holds every message; bytes only of those published
             c3 = cpu()
             if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)
-                matched = [i for i in publish_order if i in always or pubs[i].get_subscription_count()]
+                matched = [(pubs[i], i) for i in publish_order if i in always or pubs[i].get_subscription_count()]
                 look_again = time.monotonic() + _POLL_REFRESH
-            for i in matched:
-                pubs[i].publish_raw(payloads[i])
+            for pub, i in matched:
+                pub.publish_raw(encoder.message(i))
             c4 = cpu()
             self._stats.tick(time.monotonic_ns(), slipped)
             if bag is not None:

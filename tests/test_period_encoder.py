@@ -54,6 +54,23 @@ def test_every_period_is_the_layouts_bytes(n_axles, per_axle, arrays):
             assert encoder.encode(samples, i) == layout.payloads(samples, i), i
 
 
+@pytest.mark.parametrize("per_axle, arrays", MODES)
+def test_samples_kept_between_periods_give_each_periods_bytes(per_axle, arrays):
+    """One samples object of one period whose arrays are overwritten between fills (as `Plant.advance_period`
+    keeps them): `fill` then copies from views made once, and every message is the layout's bytes."""
+    n_axles = 4
+    layout = vehicle_layout("/", n_axles, per_axle, arrays)
+    for block in (_emu(n_axles), _odd(_emu(n_axles))):
+        kept = VehicleSamples(**{name: np.array(getattr(block, name)[:1]) for name in block.__dataclass_fields__})
+        encoder = PeriodEncoder(layout, kept)
+        for i in range(len(block)):
+            for name in block.__dataclass_fields__:
+                getattr(kept, name)[...] = getattr(block, name)[i:i + 1]
+            encoder.fill(kept, 0)
+            assert [encoder.message(j) for j in range(len(layout.rows) + 2)] == layout.payloads(block, i), i
+        assert encoder._copies is not None  # the views were used
+
+
 def test_the_single_axle_layout_too():
     rng = np.random.default_rng(7)
     n = 20

@@ -175,12 +175,38 @@ class PeriodEncoder:
     def encode(self, samples, i: int = 0) -> list[bytes]:
         """The serialized (CDR) messages of period `i`, in the order of the layout's `topics` (and `frame`
         holds them)."""
-        for view, field, axle in self._plan:
-            view[...] = getattr(samples, field)[i] if axle is None else getattr(samples, field)[i, axle]
+        self.fill(samples, i)
+        return [bytes(m) for m in self._slices]
+
+    def fill(self, samples, i: int = 0) -> None:
+        """`frame` holds the messages of period `i` (`message(j)` gives the bytes of one).  Samples whose arrays
+        are those of the last call (`Plant.advance_period` keeps them) are copied from views made once."""
+        if samples is self._last and i == self._last_i:
+            if self._copies is None:  # (frame view, the period's value as a view into its field: a row or one value)
+                self._copies = [(view, getattr(samples, field)[i] if axle is None and view.ndim
+                                 else _one(getattr(samples, field), i, axle)) for view, field, axle in self._plan]
+            for view, value in self._copies:
+                view[...] = value
+        else:
+            for view, field, axle in self._plan:
+                view[...] = getattr(samples, field)[i] if axle is None else getattr(samples, field)[i, axle]
+            self._last, self._last_i, self._copies = samples, i, None
         stamp = cdr.time_fields(int(samples.time_ns[i]))
         for at in self._stamps:
             cdr.TIME_LE.pack_into(self.frame, at, *stamp)
-        return [bytes(m) for m in self._slices]
+
+    def message(self, j: int) -> bytes:
+        """The bytes of message j (the layout's order) as `fill` left them."""
+        return bytes(self._slices[j])
+
+    _last = None  # the samples of the last `fill`, period `_last_i`, and their views (`_copies`)
+    _last_i = 0
+    _copies = None
+
+
+def _one(values: np.ndarray, i: int, axle: int | None) -> np.ndarray:
+    """values[i] (or values[i, axle]) as a 0-d view into `values`, not a copy."""
+    return (values[i:i + 1] if axle is None else values[i, axle:axle + 1]).reshape(())
 
 
 @lru_cache(maxsize=64)

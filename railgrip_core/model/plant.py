@@ -532,11 +532,16 @@ class Plant:
         if sensors is None:
             return p["samples"]
         tooth = p["tooth"]
-        exact = p["exact"]
         readings = sensors.measure_block(((first + p["steps"]) * self.dt_ns) * 1e-9 if tooth else None,
                                          p["step_angle"] if tooth else None, times * 1e-9, out[0], out_vx[0],
-                                         dict(zip(EXACT_FIELDS, exact)))
-        return VehicleSamples.of(readings, exact)
+                                         p["by_name"])
+        if p["readings"] is None:  # the first call: arrays of their own for the readings, kept
+            p["readings"] = tuple(np.array(reading) for reading in readings)
+            p["samples"] = VehicleSamples.of(type(readings)(*p["readings"]), p["exact"])
+        else:
+            for kept, reading in zip(p["readings"], readings):
+                kept[...] = reading
+        return p["samples"]
 
     def _period_work(self, w, shape: tuple[int, int]) -> dict:
         """`advance_period`'s arrays for demands of `shape` (n_steps, N), kept with the compiled loop's (`w`)."""
@@ -563,7 +568,11 @@ class Plant:
             "shape": shape, "tooth": tooth, "out": out, "out_vx": out_vx, "flags": flags, "times": times,
             "exact": exact, "ints": ints, "scal": scal, "applied": np.empty((n, N)), "saved": np.empty_like(w["f"]),
             "step_angle": np.empty((n, N)) if tooth else w["no_angles"], "steps": np.arange(1, n + 1),
-            "samples": VehicleSamples.of(None, exact)}
+            "by_name": dict(zip(EXACT_FIELDS, exact))}
+        # the samples, returned by every call: without sensors the readings are the exact arrays themselves
+        # (`VehicleSamples.of`), with them arrays of their own that each call fills (made by the first)
+        p["readings"] = None
+        p["samples"] = VehicleSamples.of(None, exact) if self._sensors is None else None
         return p
 
     def advance(self, demands, steps_per_sample: int) -> VehicleSamples:
