@@ -211,7 +211,7 @@ def main() -> int:
                   f"CPU per publish period [ms] by process; load {os.getloadavg()[0]:.1f}")
             print(f"{'tree':4} {'mode':8} {'axles':>5} {'rate':>6} {'sim':>7} {'bag':>7} {'drive':>7} {'antislip':>8} "
                   f"{'total':>7} {'RTF':>7} {'late %':>7} {'wall s':>7} exit | sim CPU/tick [ms] and loop stages "
-                  f"[us/tick] of the longer run: {' '.join(STAGE_KEYS)} rest")
+                  f"[us/tick] of the longer run: {' '.join(STAGE_KEYS)} rest | load average after the row")
             for _ in range(args.rounds):
                 for n in args.axles:
                     for rate in args.rates:
@@ -227,7 +227,8 @@ def main() -> int:
                             rtf = f"{r['rtf']:.4f}" if r["rtf"] is not None else "-"
                             print(f"{label:4} {mode:8} {n:5d} {rate:6g} {per['sim']:7.3f} {per['bag']:7.3f} "
                                   f"{per['drive']:7.3f} {per['antislip']:8.3f} {sum(per.values()):7.3f} "
-                                  f"{rtf:>7} {late:>7} {r['wall']:7.1f} {r['exit']:4d} | {stage_text(r['diag'])}",
+                                  f"{rtf:>7} {late:>7} {r['wall']:7.1f} {r['exit']:4d} | {stage_text(r['diag'])} "
+                                  f"| load {os.getloadavg()[0]:.1f}",
                                   flush=True)
                             if args.threads:
                                 print("     by thread [ms per period]: " + "  ".join(

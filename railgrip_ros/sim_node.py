@@ -64,7 +64,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from railgrip_core import __version__
 from railgrip_core.bagio import cdr
-from railgrip_core.model.command_rule import accepted, array_refusal, clamp
+from railgrip_core.model.command_rule import accepted, array_refusal, clamp, clamp_all
 from railgrip_core.errors import OutputPathError, ParameterError, RailgripError
 from railgrip_core.bagio.bag_process import RemoteBagWriter
 from railgrip_core.bagio.output_path import check_output_path, relative_to_bag
@@ -485,11 +485,16 @@ class SimNode(Node):
                         for target in self._axles:
                             target.queue.append(None)
                     continue
-                for target, value in zip(self._axles, values):
-                    clamped = clamp(value, limit)
-                    if clamped != value:
-                        clamped_one = (target.topic, value, clamped)
-                    self._hold_or_queue(target, clamped, t_ns)
+                clamped = clamp_all(values, limit)
+                if clamped != values:
+                    clamped_one = [(target.topic, value, c) for target, value, c in zip(self._axles, values, clamped)
+                                   if c != value][-1]  # the last axle clamped, as one by one
+                if self._lockstep:  # one command per period on every axle's queue (`_hold_or_queue`)
+                    for target, value in zip(self._axles, clamped):
+                        target.queue.append(value)
+                else:
+                    for target, value in zip(self._axles, clamped):
+                        self._hold_or_queue(target, value, t_ns)
             self._cond.notify_all()
         if refused is not None:
             self.get_logger().warning(f"{COMMANDS_TOPIC} refused: {refused}; every axle holds its command",
@@ -678,10 +683,11 @@ class SimNode(Node):
             c1 = cpu()
             with self._lock:
                 if lockstep:
+                    t_ns = self.sim.time_ns
                     for axle in self._axles:
                         value = axle.queue.popleft()
                         if value is not None:
-                            axle.hold(value, self.sim.time_ns)
+                            axle.hold(value, t_ns)
                 if vehicle:  # the period's (steps, axles) demands in one kept array, stepped with kept arrays
                     out = self.sim.advance_period(self._demand_block(block))
                 else:
@@ -694,7 +700,7 @@ class SimNode(Node):
                 frame, offsets = (bag.period_frame(channels, [len(p) for p in layout.payloads(out, 0)]) if bag
                                   else (None, None))
                 encoder = PeriodEncoder(layout, out, frame, offsets)
-            slipped = int(out.slipped[0].any()) if vehicle else int(out.slipped[0])
+            slipped = int(np.count_nonzero(out.slipped[0]) > 0) if vehicle else int(out.slipped[0])
             encoder.fill(out, 0)  # the bag's frame holds every message; bytes only of those published
             c3 = cpu()
             if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)

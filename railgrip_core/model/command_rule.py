@@ -30,6 +30,8 @@ def array_refusal(values, n_axles: int) -> str | None:
     if len(values) != n_axles:
         return (f"`data` holds {len(values)} values {list(values)!r}; the vehicle has {n_axles} "
                 f"axle{'s' if n_axles != 1 else ''} (one value per axle, axle 1 first)")
+    if all(map(math.isfinite, values)):  # `accepted` of every value at once
+        return None
     for i, value in enumerate(values):
         if not accepted(value):
             return f"`data[{i}]` = {value!r} is not a finite number"
@@ -39,6 +41,12 @@ def array_refusal(values, n_axles: int) -> str | None:
 def clamp(value: float, limit: float) -> float:
     """Rule 2: the command within +-limit [N·m]."""
     return min(max(value, -limit), limit)
+
+
+def clamp_all(values, limit: float) -> list[float]:
+    """Rule 2 of every value of an all-axle command: `clamp` of each."""
+    low = -limit
+    return [min(max(value, low), limit) for value in values]
 
 
 def ramp_drop(ramp_rate: float, dt: float) -> float:

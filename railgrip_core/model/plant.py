@@ -89,7 +89,9 @@ class Plant:
        them and the attributes only when the other side changed it, so a one-period call costs a few tens of
        µs whatever N is (bench/bench_advance.py).  The attributes (`state`, `position`, `angles`, the counters)
        always read as the newest values; assign them, do not change their lists in place.  Each call returns
-       fresh arrays (the samples of one call are views into one block of it).
+       fresh arrays (the samples of one call are views into one block of it).  `advance_period` is
+       `advance` of one period, the same bits, with arrays the plant keeps: its samples are overwritten by
+       its next call (what the live loop wants: ~9 µs a call instead of ~18, bench/RESULTS.md).
     9. **N = 1** is the same Plant.  With `contact=lewandowski.SingleAxleKernel()` it reproduces
        `solver.Simulator` bit for bit; with the default kernel (the coupled step) it agrees with it to
        round-off (docs/model.md, "The whole vehicle").
