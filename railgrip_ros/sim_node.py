@@ -375,10 +375,11 @@ class SimNode(Node):
             self._polled = [i for i, sub in enumerate(self._command_subs) if sub.get_publisher_count()]
             self._poll_refresh = now + _POLL_REFRESH
             polled = range(len(self._command_subs))
-        for axle in polled:  # axle len(self._axles): the all-axle `commands`
-            sub = self._command_subs[axle]
-            batch = []
-            with self._intake.lock:
+        batches = []
+        with self._intake.lock:
+            for axle in polled:  # axle len(self._axles): the all-axle `commands`
+                sub = self._command_subs[axle]
+                batch = []
                 with _ALREADY_HELD if self._handles_held else sub.handle:  # `_run` holds it for the run
                     take, msg_type, raw = sub.handle.take_message, sub.msg_type, sub.raw
                     while len(batch) < limit:
@@ -387,43 +388,76 @@ class SimNode(Node):
                             break
                         batch.append(taken)
                 if batch:
-                    self._take_commands(batch, axle)
-            total += len(batch)
+                    batches.append((axle, batch))
+                    total += len(batch)
+            if batches:
+                self._take_batches(batches)
         return total
 
     def _take_commands(self, batch, axle: int = 0) -> None:
-        """Commands of one axle in the order received, (raw CDR, message info) each: recorded, then queued
-        (lock-step) or held (latest wins; the ones a newer command replaced before any tick are counted as
-        superseded).  `axle` = the number of axles: the all-axle `commands` arrays (`_take_arrays`)."""
-        if axle == len(self._axles):
-            self._take_arrays(batch)
+        """Commands of one axle in the order received, (raw CDR, message info) each (`_take_batches`)."""
+        self._take_batches([(axle, batch)])
+
+    def _take_batches(self, batches) -> None:
+        """Commands taken at one sim time, per axle (axle, batch) in the order taken, a batch's (raw CDR, message
+        info) in the order received: recorded in one write, then per axle queued (lock-step) or held (latest
+        wins; the ones a newer command replaced before any tick are counted as superseded).  Axle = the number
+        of axles: the all-axle `commands` arrays (`_arrays_taken`)."""
+        n_axles = len(self._axles)
+        decoded = []
+        for axle, batch in batches:
+            if axle == n_axles:
+                values = self._decoded(batch, self._array_counts, cdr.decode_float64_array, COMMANDS_TOPIC)
+            else:
+                target = self._axles[axle]
+                values = self._decoded(batch, target.counts, cdr.decode_float64, target.topic)
+            if values:
+                decoded.append((axle, values))
+        if not decoded:
             return
-        target = self._axles[axle]
-        counts = target.counts
-        values = self._decoded(batch, counts, cdr.decode_float64, target.topic)
-        if not values:
-            return
-        limit = self.settings["max_torque"]
-        rejected = clamped_one = None
         with self._cond:
             t_ns = self.sim.time_ns  # a burst arrives at one sim time: the loop holds this lock across a tick
             if self.sink is not None:
-                self.sink.write_period(t_ns, [self._command_channels[axle]] * len(values),
-                                       [cdr.encode_float64(v) for v in values], send=not self._in_loop())
-            for value in values:
-                self._cmd_seq += 1
-                valid = accepted(value)  # the command rule: railgrip_core.model.command_rule
-                clamped = clamp(value, limit) if valid else value
-                if self._lockstep and not valid:
-                    target.queue.append(None)  # one command per period, in order: this period holds
-                elif valid:
-                    self._hold_or_queue(target, clamped, t_ns)
-                if not valid:
-                    counts.rejected += 1
-                    rejected = value
-                elif clamped != value:
-                    clamped_one = (value, clamped)
+                channels, payloads = [], []
+                for axle, values in decoded:
+                    if axle == n_axles:
+                        channels += [self._array_channel] * len(values)
+                        payloads += [cdr.encode_float64_array(v) for v in values]
+                    else:
+                        channels += [self._command_channels[axle]] * len(values)
+                        payloads += [cdr.encode_float64(v) for v in values]
+                self.sink.write_period(t_ns, channels, payloads, send=not self._in_loop())
+            notes = [self._arrays_taken(values, t_ns) if axle == n_axles else self._commands_taken(axle, values, t_ns)
+                     for axle, values in decoded]
             self._cond.notify_all()
+        for (axle, _), note in zip(decoded, notes):
+            if note is not None:
+                (self._warn_arrays if axle == n_axles else self._warn_commands)(axle, *note)
+
+    def _commands_taken(self, axle: int, values: list[float], t_ns: int):
+        """One axle's commands (under the lock); what to warn of: (the last refused, the last clamped (value,
+        clamped)) or None."""
+        target = self._axles[axle]
+        counts = target.counts
+        limit = self.settings["max_torque"]
+        rejected = clamped_one = None
+        for value in values:
+            self._cmd_seq += 1
+            valid = accepted(value)  # the command rule: railgrip_core.model.command_rule
+            clamped = clamp(value, limit) if valid else value
+            if self._lockstep and not valid:
+                target.queue.append(None)  # one command per period, in order: this period holds
+            elif valid:
+                self._hold_or_queue(target, clamped, t_ns)
+            if not valid:
+                counts.rejected += 1
+                rejected = value
+            elif clamped != value:
+                clamped_one = (value, clamped)
+        return None if rejected is None and clamped_one is None else (rejected, clamped_one)
+
+    def _warn_commands(self, axle: int, rejected, clamped_one) -> None:
+        target = self._axles[axle]
         if rejected is not None:
             self.get_logger().warning(f"{target.topic} {rejected!r} rejected (not finite); holding {target.cmd!r} N·m",
                                       throttle_duration_sec=1.0)
@@ -460,42 +494,37 @@ class SimNode(Node):
         target.unused = True
         target.hold(clamped, t_ns)
 
-    def _take_arrays(self, batch) -> None:
-        """All-axle `commands` arrays in the order received: recorded, then each refused whole
-        (`array_refusal`: counted, logged, in lock-step a None on every axle's queue) or its values handled as
-        one command per axle (`_hold_or_queue`).  The arrays' own sequence numbers give their DDS losses."""
+    def _arrays_taken(self, arrays: list[list[float]], t_ns: int):
+        """All-axle `commands` arrays in the order received (under the lock): each refused whole
+        (`array_refusal`: counted, in lock-step a None on every axle's queue) or its values handled as one
+        command per axle (`_hold_or_queue`).  The arrays' own sequence numbers give their DDS losses.  What to
+        warn of: (the last refusal, the last clamped (topic, value, clamped)) or None."""
         counts = self._array_counts
-        arrays = self._decoded(batch, counts, cdr.decode_float64_array, COMMANDS_TOPIC)
-        if not arrays:
-            return
         limit = self.settings["max_torque"]
         refused = clamped_one = None
-        with self._cond:
-            t_ns = self.sim.time_ns
-            if self.sink is not None:
-                self.sink.write_period(t_ns, [self._array_channel] * len(arrays),
-                                       [cdr.encode_float64_array(values) for values in arrays], send=not self._in_loop())
-            for values in arrays:
-                self._cmd_seq += 1
-                why = array_refusal(values, len(self._axles))
-                if why is not None:
-                    counts.rejected += 1
-                    refused = why
-                    if self._lockstep:
-                        for target in self._axles:
-                            target.queue.append(None)
-                    continue
-                clamped = clamp_all(values, limit)
-                if clamped != values:
-                    clamped_one = [(target.topic, value, c) for target, value, c in zip(self._axles, values, clamped)
-                                   if c != value][-1]  # the last axle clamped, as one by one
-                if self._lockstep:  # one command per period on every axle's queue (`_hold_or_queue`)
-                    for target, value in zip(self._axles, clamped):
-                        target.queue.append(value)
-                else:
-                    for target, value in zip(self._axles, clamped):
-                        self._hold_or_queue(target, value, t_ns)
-            self._cond.notify_all()
+        for values in arrays:
+            self._cmd_seq += 1
+            why = array_refusal(values, len(self._axles))
+            if why is not None:
+                counts.rejected += 1
+                refused = why
+                if self._lockstep:
+                    for target in self._axles:
+                        target.queue.append(None)
+                continue
+            clamped = clamp_all(values, limit)
+            if clamped != values:
+                clamped_one = [(target.topic, value, c) for target, value, c in zip(self._axles, values, clamped)
+                               if c != value][-1]  # the last axle clamped, as one by one
+            if self._lockstep:  # one command per period on every axle's queue (`_hold_or_queue`)
+                for target, value in zip(self._axles, clamped):
+                    target.queue.append(value)
+            else:
+                for target, value in zip(self._axles, clamped):
+                    self._hold_or_queue(target, value, t_ns)
+        return None if refused is None and clamped_one is None else (refused, clamped_one)
+
+    def _warn_arrays(self, _axle: int, refused, clamped_one) -> None:
         if refused is not None:
             self.get_logger().warning(f"{COMMANDS_TOPIC} refused: {refused}; every axle holds its command",
                                       throttle_duration_sec=1.0)

@@ -55,6 +55,12 @@ def _shared_with_the_loop(name: str, doc: str) -> property:
     return property(get, put, doc=doc)
 
 
+def _exact(times, out_vx, out, slipped) -> tuple[np.ndarray, ...]:
+    """The exact outputs in the order of `EXACT_FIELDS` from `advance`'s arrays: times (n,), out_vx (2, n) v and
+    x, out (7, n, N) (stick_loop.run_packed's rows), slipped (n, N)."""
+    return (times, out_vx[0], out_vx[1], out[0], out[1], out[2], out[3], out[4], slipped, out[5], out[6])
+
+
 class Plant:
     """The stepper of a vehicle of N >= 1 axles with its parts; `advance` is the loop the batch path, the closed
     loop, the sweep, re-simulation and the node use.  Build one with `compose.build_plant`.
@@ -560,7 +566,7 @@ class Plant:
         out_vx = np.empty((2, 1))
         flags = np.zeros((1, N), dtype=np.uint8)
         times = np.empty(1, dtype=np.int64)
-        exact = (times, out_vx[0], out_vx[1], out[0], out[1], out[2], out[3], out[4], flags, out[5], out[6])
+        exact = _exact(times, out_vx, out, flags)
         # the slots stick_loop.I_* and S_*, in their order, as `_run_loop` fills them for a fresh call of one
         # period; `advance_period` sets the step (I_STEP_BASE, I_FIRST_STEP) and the next edge (S_MIN_EDGE)
         ints = np.array((self._load_transfer is not None, tooth, True, n, n, 0, 0, n, 0, True, 0, self.dt_ns),
@@ -691,7 +697,7 @@ class Plant:
         if not filled:
             out[6] = demands[steps_per_sample - 1::steps_per_sample]
             times[:] = (first + steps_per_sample * np.arange(1, ns + 1, dtype=np.int64)) * self.dt_ns
-        exact = (times, out_v, out_x, out[0], out[1], out[2], out[3], out[4], slipped, out[5], out[6])  # EXACT_FIELDS
+        exact = _exact(times, out_vx, out, slipped)
         readings = None  # no sensor model: the exact values
         if sensors is not None:
             readings = sensors.measure_block(step_t if tooth else None, step_angle if tooth else None, times * 1e-9,
