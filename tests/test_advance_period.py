@@ -97,9 +97,11 @@ def test_one_period_calls_give_the_recorded_bits_and_those_of_one_long_call(case
         assert not np.array_equal(one.measured_wheel_speed, one.wheel_speed)
 
 
-def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_the_bits(monkeypatch):
+@pytest.mark.parametrize("period_calls", [False, True])
+def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_the_bits(monkeypatch, period_calls):
     """The state lives in the compiled loop's work vector between compiled calls and in the attributes between
-    Python ones: a run that changes path every few calls, and reads the state in between, is the compiled run."""
+    Python ones: a run that changes path every few calls, and reads the state in between, is the compiled run;
+    through `advance` or `advance_period` (whose Python calls go through `advance`)."""
     pytest.importorskip("numba")
     from railgrip_core.model import stick_loop
     from railgrip_core.model.plant import Plant
@@ -115,7 +117,8 @@ def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_
     parts = []
     for k in range(n_periods):
         monkeypatch.setattr(plant, "use_compiled", (k // 3) % 4 != 0)  # 3 Python calls in every 12
-        parts.append(plant.advance(demands[k * per:(k + 1) * per], per))
+        block = demands[k * per:(k + 1) * per]
+        parts.append(copy.deepcopy(plant.advance_period(block)) if period_calls else plant.advance(block, per))
         if k % 5 == 0:
             assert plant.state.vehicle_speed > 0.0 and plant.position >= 0.0  # a read between calls
     _same_samples(VehicleSamples.concat(parts), expected)
@@ -157,26 +160,11 @@ def test_advance_period_gives_advances_bits_every_period(case):
         assert 0 < len(whole) < n_periods / 2  # mostly the kept arrays, some periods through `advance`
 
 
-def test_advance_period_without_the_compiled_loop_and_switching_keeps_the_bits(monkeypatch):
-    """`advance_period` with the Python path (every call through `advance`) and switching paths every few
-    calls is the compiled run of `advance`."""
-    scenario, _ = _scenario("wet_patch")
-    per = scenario.steps_per_sample
-    n_periods = 7000  # the leading axle crosses the patch's edge
-    reference = make_plant(scenario)
-    demands = scenario.demands(n_periods * per, reference.dt)
-    expected = reference.advance(demands, per)
+def test_advance_period_refuses_demands_of_another_axle_count():
+    scenario, _ = _scenario("one_axle")
     plant = make_plant(scenario)
-    parts = []
-    for k in range(n_periods):
-        monkeypatch.setattr(plant, "use_compiled", (k // 3) % 4 != 0)
-        parts.append(copy.deepcopy(plant.advance_period(demands[k * per:(k + 1) * per])))
-        if k % 5 == 0:
-            assert plant.state.vehicle_speed > 0.0  # a read between calls
-    _same_samples(VehicleSamples.concat(parts), expected)
-    assert _counters(plant) == _counters(reference)
     with pytest.raises(ValueError, match="columns"):
-        plant.advance_period(np.zeros((per, plant.n_axles + 1)))
+        plant.advance_period(np.zeros((scenario.steps_per_sample, 2)))
 
 
 def test_the_compiled_drive_impulse_sum_is_numpys_sum():

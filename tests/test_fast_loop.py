@@ -53,43 +53,37 @@ def test_the_compiled_tooth_wheel_reads_the_same_bits_as_the_numpy_path(ppr, blo
     assert (fast[0] == 0.0).any() and (fast[0] > 0.0).sum() > 0.5 * len(fast[0])  # standstill and running
 
 
+def _sensor_readings(n_axles: int, ppr: int, per: int, seed: int, compiled_at) -> list[np.ndarray]:
+    """(wheel, speed) readings of `n_axles` tooth wheels over 6000 steps in blocks of `per`, block j through the
+    compiled path where `compiled_at(j)`."""
+    rng = np.random.default_rng(seed)
+    dt, n = 1e-4, 6000
+    t = np.arange(1, n + 1) * dt
+    angles = np.column_stack([_angles(rng, n, dt) for _ in range(n_axles)])
+    sensors = Sensors(SensorSpec(pulses_per_rev=ppr, speed_noise=0.01, seed=seed), n_axles)
+    blocks = []
+    for j, s in enumerate(range(0, n, per)):
+        for w in sensors.wheels:
+            w.use_compiled = compiled_at(j)
+        blocks.append(sensors.measure_block(t[s:s + per], angles[s:s + per], t[s + per - 1:s + per],
+                                            np.zeros((1, n_axles)), np.ones(1)))
+    return [np.concatenate([b[i] for b in blocks]) for i in (0, 1)]
+
+
 def test_sensors_of_four_axles_read_the_same_bits_compiled_and_not():
     _compiled_or_skip()
-    rng = np.random.default_rng(3)
-    dt, n, per = 1e-4, 6000, 50
-    t = np.arange(1, n + 1) * dt
-    angles = np.column_stack([_angles(rng, n, dt) for _ in range(4)])
-    out = []
-    for compiled in (True, False):
-        sensors = Sensors(SensorSpec(pulses_per_rev=100, speed_noise=0.01, seed=2), 4)
-        for w in sensors.wheels:
-            w.use_compiled = compiled
-        blocks = [sensors.measure_block(t[s:s + per], angles[s:s + per], t[s + per - 1:s + per],
-                                        np.zeros((1, 4)), np.ones(1)) for s in range(0, n, per)]
-        out.append([np.concatenate([b[i] for b in blocks]) for i in (0, 1)])
-    assert all(np.array_equal(a, b) for a, b in zip(*out))
+    fast, slow = (_sensor_readings(4, 100, 50, 3, lambda j, c=compiled: c) for compiled in (True, False))
+    assert all(np.array_equal(a, b) for a, b in zip(fast, slow))
 
 
 def test_sensors_switching_between_the_all_wheel_kernel_and_the_numpy_path_keep_the_bits():
     """The wheels' states live in one array while the compiled all-wheel block takes them and go back to each
     wheel for its numpy path: switching every few blocks reads what the numpy path alone reads."""
     _compiled_or_skip()
-    rng = np.random.default_rng(5)
-    dt, n, per = 1e-4, 6000, 10
-    t = np.arange(1, n + 1) * dt
-    angles = np.column_stack([_angles(rng, n, dt) for _ in range(3)])
-    out = []
-    for switching in (True, False):
-        sensors = Sensors(SensorSpec(pulses_per_rev=60, speed_noise=0.01, seed=4), 3)
-        blocks = []
-        for j, s in enumerate(range(0, n, per)):
-            for w in sensors.wheels:
-                w.use_compiled = switching and (j // 3) % 2 == 0
-            blocks.append(sensors.measure_block(t[s:s + per], angles[s:s + per], t[s + per - 1:s + per],
-                                                np.zeros((1, 3)), np.ones(1)))
-        out.append([np.concatenate([b[i] for b in blocks]) for i in (0, 1)])
-    assert all(np.array_equal(a, b) for a, b in zip(*out))
-    assert (out[1][0] > 0.0).any()
+    switching = _sensor_readings(3, 60, 10, 5, lambda j: (j // 3) % 2 == 0)
+    slow = _sensor_readings(3, 60, 10, 5, lambda j: False)
+    assert all(np.array_equal(a, b) for a, b in zip(switching, slow))
+    assert (slow[0] > 0.0).any()
 
 
 def test_the_demand_at_all_instants_at_once_equals_one_at_a_time():
