@@ -64,7 +64,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from railgrip_core import __version__
 from railgrip_core.bagio import cdr
-from railgrip_core.model.command_rule import accepted, array_refusal, clamp
+from railgrip_core.model.command_rule import accepted, array_refusal, clamp, clamp_all
 from railgrip_core.errors import OutputPathError, ParameterError, RailgripError
 from railgrip_core.bagio.bag_process import RemoteBagWriter
 from railgrip_core.bagio.output_path import check_output_path, relative_to_bag
@@ -374,10 +374,11 @@ class SimNode(Node):
             self._polled = [i for i, sub in enumerate(self._command_subs) if sub.get_publisher_count()]
             self._poll_refresh = now + _POLL_REFRESH
             polled = range(len(self._command_subs))
-        for axle in polled:  # axle len(self._axles): the all-axle `commands`
-            sub = self._command_subs[axle]
-            batch = []
-            with self._intake.lock:
+        batches = []
+        with self._intake.lock:
+            for axle in polled:  # axle len(self._axles): the all-axle `commands`
+                sub = self._command_subs[axle]
+                batch = []
                 with _ALREADY_HELD if self._handles_held else sub.handle:  # `_run` holds it for the run
                     take, msg_type, raw = sub.handle.take_message, sub.msg_type, sub.raw
                     while len(batch) < limit:
@@ -386,43 +387,76 @@ class SimNode(Node):
                             break
                         batch.append(taken)
                 if batch:
-                    self._take_commands(batch, axle)
-            total += len(batch)
+                    batches.append((axle, batch))
+                    total += len(batch)
+            if batches:
+                self._take_batches(batches)
         return total
 
     def _take_commands(self, batch, axle: int = 0) -> None:
-        """Commands of one axle in the order received, (raw CDR, message info) each: recorded, then queued
-        (lock-step) or held (latest wins; the ones a newer command replaced before any tick are counted as
-        superseded).  `axle` = the number of axles: the all-axle `commands` arrays (`_take_arrays`)."""
-        if axle == len(self._axles):
-            self._take_arrays(batch)
+        """Commands of one axle in the order received, (raw CDR, message info) each (`_take_batches`)."""
+        self._take_batches([(axle, batch)])
+
+    def _take_batches(self, batches) -> None:
+        """Commands taken at one sim time, per axle (axle, batch) in the order taken, a batch's (raw CDR, message
+        info) in the order received: recorded in one write, then per axle queued (lock-step) or held (latest
+        wins; the ones a newer command replaced before any tick are counted as superseded).  Axle = the number
+        of axles: the all-axle `commands` arrays (`_arrays_taken`)."""
+        n_axles = len(self._axles)
+        decoded = []
+        for axle, batch in batches:
+            if axle == n_axles:
+                values = self._decoded(batch, self._array_counts, cdr.decode_float64_array, COMMANDS_TOPIC)
+            else:
+                target = self._axles[axle]
+                values = self._decoded(batch, target.counts, cdr.decode_float64, target.topic)
+            if values:
+                decoded.append((axle, values))
+        if not decoded:
             return
-        target = self._axles[axle]
-        counts = target.counts
-        values = self._decoded(batch, counts, cdr.decode_float64, target.topic)
-        if not values:
-            return
-        limit = self.settings["max_torque"]
-        rejected = clamped_one = None
         with self._cond:
             t_ns = self.sim.time_ns  # a burst arrives at one sim time: the loop holds this lock across a tick
             if self.sink is not None:
-                self.sink.write_period(t_ns, [self._command_channels[axle]] * len(values),
-                                       [cdr.encode_float64(v) for v in values], send=not self._in_loop())
-            for value in values:
-                self._cmd_seq += 1
-                valid = accepted(value)  # the command rule: railgrip_core.model.command_rule
-                clamped = clamp(value, limit) if valid else value
-                if self._lockstep and not valid:
-                    target.queue.append(None)  # one command per period, in order: this period holds
-                elif valid:
-                    self._hold_or_queue(target, clamped, t_ns)
-                if not valid:
-                    counts.rejected += 1
-                    rejected = value
-                elif clamped != value:
-                    clamped_one = (value, clamped)
+                channels, payloads = [], []
+                for axle, values in decoded:
+                    if axle == n_axles:
+                        channels += [self._array_channel] * len(values)
+                        payloads += [cdr.encode_float64_array(v) for v in values]
+                    else:
+                        channels += [self._command_channels[axle]] * len(values)
+                        payloads += [cdr.encode_float64(v) for v in values]
+                self.sink.write_period(t_ns, channels, payloads, send=not self._in_loop())
+            notes = [self._arrays_taken(values, t_ns) if axle == n_axles else self._commands_taken(axle, values, t_ns)
+                     for axle, values in decoded]
             self._cond.notify_all()
+        for (axle, _), note in zip(decoded, notes):
+            if note is not None:
+                (self._warn_arrays if axle == n_axles else self._warn_commands)(axle, *note)
+
+    def _commands_taken(self, axle: int, values: list[float], t_ns: int):
+        """One axle's commands (under the lock); what to warn of: (the last refused, the last clamped (value,
+        clamped)) or None."""
+        target = self._axles[axle]
+        counts = target.counts
+        limit = self.settings["max_torque"]
+        rejected = clamped_one = None
+        for value in values:
+            self._cmd_seq += 1
+            valid = accepted(value)  # the command rule: railgrip_core.model.command_rule
+            clamped = clamp(value, limit) if valid else value
+            if self._lockstep and not valid:
+                target.queue.append(None)  # one command per period, in order: this period holds
+            elif valid:
+                self._hold_or_queue(target, clamped, t_ns)
+            if not valid:
+                counts.rejected += 1
+                rejected = value
+            elif clamped != value:
+                clamped_one = (value, clamped)
+        return None if rejected is None and clamped_one is None else (rejected, clamped_one)
+
+    def _warn_commands(self, axle: int, rejected, clamped_one) -> None:
+        target = self._axles[axle]
         if rejected is not None:
             self.get_logger().warning(f"{target.topic} {rejected!r} rejected (not finite); holding {target.cmd!r} N·m",
                                       throttle_duration_sec=1.0)
@@ -459,37 +493,37 @@ class SimNode(Node):
         target.unused = True
         target.hold(clamped, t_ns)
 
-    def _take_arrays(self, batch) -> None:
-        """All-axle `commands` arrays in the order received: recorded, then each refused whole
-        (`array_refusal`: counted, logged, in lock-step a None on every axle's queue) or its values handled as
-        one command per axle (`_hold_or_queue`).  The arrays' own sequence numbers give their DDS losses."""
+    def _arrays_taken(self, arrays: list[list[float]], t_ns: int):
+        """All-axle `commands` arrays in the order received (under the lock): each refused whole
+        (`array_refusal`: counted, in lock-step a None on every axle's queue) or its values handled as one
+        command per axle (`_hold_or_queue`).  The arrays' own sequence numbers give their DDS losses.  What to
+        warn of: (the last refusal, the last clamped (topic, value, clamped)) or None."""
         counts = self._array_counts
-        arrays = self._decoded(batch, counts, cdr.decode_float64_array, COMMANDS_TOPIC)
-        if not arrays:
-            return
         limit = self.settings["max_torque"]
         refused = clamped_one = None
-        with self._cond:
-            t_ns = self.sim.time_ns
-            if self.sink is not None:
-                self.sink.write_period(t_ns, [self._array_channel] * len(arrays),
-                                       [cdr.encode_float64_array(values) for values in arrays], send=not self._in_loop())
-            for values in arrays:
-                self._cmd_seq += 1
-                why = array_refusal(values, len(self._axles))
-                if why is not None:
-                    counts.rejected += 1
-                    refused = why
-                    if self._lockstep:
-                        for target in self._axles:
-                            target.queue.append(None)
-                    continue
-                for target, value in zip(self._axles, values):
-                    clamped = clamp(value, limit)
-                    if clamped != value:
-                        clamped_one = (target.topic, value, clamped)
-                    self._hold_or_queue(target, clamped, t_ns)
-            self._cond.notify_all()
+        for values in arrays:
+            self._cmd_seq += 1
+            why = array_refusal(values, len(self._axles))
+            if why is not None:
+                counts.rejected += 1
+                refused = why
+                if self._lockstep:
+                    for target in self._axles:
+                        target.queue.append(None)
+                continue
+            clamped = clamp_all(values, limit)
+            if clamped != values:
+                clamped_one = [(target.topic, value, c) for target, value, c in zip(self._axles, values, clamped)
+                               if c != value][-1]  # the last axle clamped, as one by one
+            if self._lockstep:  # one command per period on every axle's queue (`_hold_or_queue`)
+                for target, value in zip(self._axles, clamped):
+                    target.queue.append(value)
+            else:
+                for target, value in zip(self._axles, clamped):
+                    self._hold_or_queue(target, value, t_ns)
+        return None if refused is None and clamped_one is None else (refused, clamped_one)
+
+    def _warn_arrays(self, _axle: int, refused, clamped_one) -> None:
         if refused is not None:
             self.get_logger().warning(f"{COMMANDS_TOPIC} refused: {refused}; every axle holds its command",
                                       throttle_duration_sec=1.0)
@@ -599,6 +633,8 @@ class SimNode(Node):
         bag = self.sink
         channels = [bag.channel(topic) for topic in topics] if bag else []
         encoder = None  # built from the first period's samples (their sizes)
+        kept = single = None  # the single axle's last plant samples and their `Samples` columns
+        block = np.empty((self._per, len(self._axles)))  # the demands of a period (`_demand_block`)
         # Only the topics that have a subscriber are published, looked up every _POLL_REFRESH: a message of a
         # volatile topic no reader has matched yet reaches no one (DDS keeps it in the writer's history only),
         # and each publish cost ~7 us of the tick, most of them on topics nobody reads (bench/RESULTS.md).  A
@@ -609,7 +645,7 @@ class SimNode(Node):
         # periods (its publication sequence number, antislip_node.run_lockstep), which a message skipped before
         # its reader was looked up would shift.  The first tick after a wait looks again (a reader may have come
         # while the loop waited).
-        matched, look_again = publish_order, 0.0
+        matched, look_again = [(pubs[i], i) for i in publish_order], 0.0
         always = {len(pubs) - 1} | {i for i, topic in enumerate(topics) if f"/{SENSORS_PREFIX}" in topic}
         next_diag = time.monotonic()
         anchor_wall = anchor_tick = tick = 0
@@ -676,15 +712,17 @@ class SimNode(Node):
             c1 = cpu()
             with self._lock:
                 if lockstep:
+                    t_ns = self.sim.time_ns
                     for axle in self._axles:
                         value = axle.queue.popleft()
                         if value is not None:
-                            axle.hold(value, self.sim.time_ns)
-                torques = self._torques(self._per)
-                if vehicle:  # (steps, axles), C order: one array call, not numpy's column_stack per axle
-                    out = self.sim.advance(np.array(torques).T.copy(), self._per)
-                else:
-                    out = Samples.of_axle(self.sim.advance(torques[0], self._per))
+                            axle.hold(value, t_ns)
+                # the period's (steps, axles) demands in one kept array, stepped with kept arrays
+                out = self.sim.advance_period(self._demand_block(block))
+                if not vehicle:  # the single-axle layout's columns: views into the kept samples, made once
+                    if out is not kept:
+                        kept, single = out, Samples.of_axle(out)
+                    out = single
             c2 = cpu()
             waiting_start = False
             tick += 1
@@ -693,14 +731,14 @@ class SimNode(Node):
                 frame, offsets = (bag.period_frame(channels, [len(p) for p in layout.payloads(out, 0)]) if bag
                                   else (None, None))
                 encoder = PeriodEncoder(layout, out, frame, offsets)
-            slipped = int(out.slipped[0].any()) if vehicle else int(out.slipped[0])
-            payloads = encoder.encode(out, 0)
+            slipped = int(np.count_nonzero(out.slipped[0]) > 0) if vehicle else int(out.slipped[0])
+            encoder.fill(out, 0)  # the bag's frame holds every message; bytes only of those published
             c3 = cpu()
             if time.monotonic() >= look_again:  # which topics have a subscriber (_POLL_REFRESH)
-                matched = [i for i in publish_order if i in always or pubs[i].get_subscription_count()]
+                matched = [(pubs[i], i) for i in publish_order if i in always or pubs[i].get_subscription_count()]
                 look_again = time.monotonic() + _POLL_REFRESH
-            for i in matched:
-                pubs[i].publish_raw(payloads[i])
+            for pub, i in matched:
+                pub.publish_raw(encoder.message(i))
             c4 = cpu()
             self._stats.tick(time.monotonic_ns(), slipped)
             if bag is not None:
@@ -731,18 +769,30 @@ class SimNode(Node):
             return all(axle.queue for axle in self._axles)
         return not waiting_start or self._cmd_seq > 0
 
-    def _torques(self, n: int) -> list[list[float]]:
-        """Per axle, the torque of each of the next n physics steps: its held command, or its ramp to zero
-        after a timeout (AxleCommand.torques); the held commands are used from here on."""
+    def _demand_block(self, block: np.ndarray) -> np.ndarray:
+        """`block` (steps, axles) filled with each axle's torque of each of the period's physics steps: its held
+        command, or its ramp to zero after a timeout (AxleCommand.torques); the held commands are used from here
+        on.  An axle whose held command holds over the whole period (no timeout ramp in it, AxleCommand.held)
+        fills its column with one value, all such axles in one assignment."""
         s = self.settings
+        n = len(block)
         timeout_ns = int(round(float(s["command_timeout"]) * 1e9))
-        limit, ramp = float(s["max_torque"]), float(s["timeout_ramp_rate"])
-        first, dt_ns, dt = self.sim.time_ns, self.sim.dt_ns, self.sim.dt
-        warn = self.get_logger().warning
-        out = [axle.torques(n, first, dt_ns, dt, limit, timeout_ns, ramp, warn) for axle in self._axles]
+        limit = float(s["max_torque"])
+        first, dt_ns = self.sim.time_ns, self.sim.dt_ns
+        row = [axle.held(n, first, dt_ns, limit, timeout_ns) for axle in self._axles]
+        ramps = [i for i, torque in enumerate(row) if torque is None]
+        if ramps:
+            ramp, dt, warn = float(s["timeout_ramp_rate"]), self.sim.dt, self.get_logger().warning
+            for i in ramps:
+                row[i] = 0.0
+            block[:] = row
+            for i in ramps:
+                block[:, i] = self._axles[i].torques(n, first, dt_ns, dt, limit, timeout_ns, ramp, warn)
+        else:
+            block[:] = row
         for axle in self._axles:
             axle.unused = False
-        return out
+        return block
 
     def _publish_clock(self, t_ns: int) -> None:
         self._clock_pub.publish(cdr.encode_clock(t_ns))  # recorded with the sample (recording.write_sample)

@@ -5,6 +5,7 @@ reference (the control scenarios' sensors), and a single-axle vehicle."""
 
 from __future__ import annotations
 
+import copy
 import hashlib
 from pathlib import Path
 
@@ -96,9 +97,11 @@ def test_one_period_calls_give_the_recorded_bits_and_those_of_one_long_call(case
         assert not np.array_equal(one.measured_wheel_speed, one.wheel_speed)
 
 
-def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_the_bits(monkeypatch):
+@pytest.mark.parametrize("period_calls", [False, True])
+def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_the_bits(monkeypatch, period_calls):
     """The state lives in the compiled loop's work vector between compiled calls and in the attributes between
-    Python ones: a run that changes path every few calls, and reads the state in between, is the compiled run."""
+    Python ones: a run that changes path every few calls, and reads the state in between, is the compiled run;
+    through `advance` or `advance_period` (whose Python calls go through `advance`)."""
     pytest.importorskip("numba")
     from railgrip_core.model import stick_loop
     from railgrip_core.model.plant import Plant
@@ -114,12 +117,54 @@ def test_switching_between_the_compiled_and_the_python_path_between_calls_keeps_
     parts = []
     for k in range(n_periods):
         monkeypatch.setattr(plant, "use_compiled", (k // 3) % 4 != 0)  # 3 Python calls in every 12
-        parts.append(plant.advance(demands[k * per:(k + 1) * per], per))
+        block = demands[k * per:(k + 1) * per]
+        parts.append(copy.deepcopy(plant.advance_period(block)) if period_calls else plant.advance(block, per))
         if k % 5 == 0:
             assert plant.state.vehicle_speed > 0.0 and plant.position >= 0.0  # a read between calls
     _same_samples(VehicleSamples.concat(parts), expected)
     assert _counters(plant) == _counters(reference)
     assert plant.position > 20.0 and Plant.use_compiled
+
+
+@pytest.mark.parametrize("case", sorted(RECORDED))
+def test_advance_period_gives_advances_bits_every_period(case):
+    """`Plant.advance_period` (the live loop's call: the plant's kept arrays) against `advance` on a second
+    plant, every field's bits every period and the counters, on the recorded cases (sensors on and off); the
+    periods in which Python takes a step go through `advance` after the compiled run is undone, and the run
+    has both kinds."""
+    scenario, seconds = _scenario(case)
+    reference, plant = make_plant(scenario), make_plant(scenario)
+    per = scenario.steps_per_sample
+    n_periods = int(round(seconds * scenario.publish_rate))
+    demands = scenario.demands(n_periods * per, plant.dt)
+    whole = []
+    plant_advance = plant.advance
+
+    def counted(*args):
+        whole.append(plant.step_count)
+        return plant_advance(*args)
+
+    plant.advance = counted
+    parts = []
+    for k in range(n_periods):
+        block = demands[k * per:(k + 1) * per]
+        expected = reference.advance(block, per)
+        got = plant.advance_period(block)
+        _same_samples(got, expected)
+        parts.append(copy.deepcopy(got))  # the next call writes over `got`
+    assert _counters(plant) == _counters(reference)
+    assert list(plant.drive_impulse) == list(reference.drive_impulse)
+    assert _digest(VehicleSamples.concat(parts), plant) == RECORDED[case]
+    from railgrip_core.model import stick_loop
+    if stick_loop.compiled() is not None:
+        assert 0 < len(whole) < n_periods / 2  # mostly the kept arrays, some periods through `advance`
+
+
+def test_advance_period_refuses_demands_of_another_axle_count():
+    scenario, _ = _scenario("one_axle")
+    plant = make_plant(scenario)
+    with pytest.raises(ValueError, match="columns"):
+        plant.advance_period(np.zeros((scenario.steps_per_sample, 2)))
 
 
 def test_the_compiled_drive_impulse_sum_is_numpys_sum():
