@@ -159,3 +159,28 @@ def test_a_copy_and_a_pickle_of_the_plant_go_on_with_the_same_bits():
         theirs = other.advance(demands[1000:], 10)
         for field in ours.__dataclass_fields__:
             assert np.array_equal(getattr(ours, field), getattr(theirs, field)), field
+
+
+@pytest.mark.parametrize("path", SCENARIOS)
+def test_the_nodes_one_period_call_is_the_simulator_bit_for_bit(path):
+    """The live loop's call, `Plant.advance_period` one publish period at a time (its kept arrays, the packed
+    entry `single_axle_loop.run_single_packed`), taken to the single-axle columns as the node takes it, against
+    `Simulator.advance` period by period: the same bits every period, the same onsets."""
+    from railgrip_core.model import stick_loop
+    from railgrip_core.model.compose import build_single_axle
+    scenario = load_scenario(path)
+    per = scenario.steps_per_sample
+    n = scenario.n_samples() * per
+    demands = scenario.torque.step_means(n, 1.0 / scenario.physics_rate)[:, None]
+    plant = build_single_axle(scenario.params, scenario.physics_rate, scenario.initial_state)
+    sim = solver.Simulator(scenario.params, scenario.physics_rate, solver.State(*scenario.initial_state))
+    assert stick_loop.packed(plant._kernels()[0]) is not None
+    for k in range(0, n, per):
+        ours = solver.Samples.of_axle(plant.advance_period(demands[k:k + per]))
+        theirs = sim.advance(demands[k:k + per, 0], per)
+        for field in SIM_FIELDS:
+            assert np.array_equal(getattr(ours, field), getattr(theirs, field)), (field, k // per)
+    assert plant.onsets[0] == sim.counters.onsets
+    if Path(path).stem == "paper_emu":
+        assert plant.onsets[0] > 0  # the run slips: the loop's slipping steps are in it
+    assert plant.state.wheel_speed[0] == sim.state.wheel_speed
