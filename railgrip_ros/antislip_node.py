@@ -182,7 +182,7 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
 
     from railgrip_core.bagio.topics import COMMANDS_TOPIC, MEASURED_WHEEL_SPEEDS_TOPIC
 
-    from .command_intake import RunWaiter, latest_qos, take_all, take_latest, taken_by_caller
+    from .command_intake import TakeWaiter, latest_qos, take_all, take_latest, taken_by_caller
     from .conversions import COMMAND_QOS, STATE_QOS, StartupError
 
     class _Antislip(Node):
@@ -287,44 +287,45 @@ def AntislipNode(controller, settings: Mapping[str, Any] | None = None, *, loop_
             period instead of one per message (a wake cost ~50-100 µs of CPU on a loaded machine,
             bench/RESULTS.md).  The executor turns every 0.1 s for the node's services."""
             loop = self.loop
-            clock_waiter = RunWaiter([self._clock_sub], self.context)
-            sensor_waiter = RunWaiter(self._inputs, self.context)
-            demand_waiter = RunWaiter([self._demand_sub], self.context)
+            clock_waiter = TakeWaiter([self._clock_sub], self.context, wakeable=False)
+            sensor_waiter = TakeWaiter(self._inputs, self.context, wakeable=False)
+            demand_waiter = TakeWaiter([self._demand_sub], self.context, wakeable=False)
             next_spin, slept_for, paces, last = 0.0, -1, [], None  # last: (wall [s], t [ns]) of an instant
             try:
-                while not stop.is_set() and self.context.ok():
-                    if self._stopped:  # after an error: only the services
-                        executor.spin_once(timeout_sec=0.0)
-                        stop.wait(_SERVICE_PERIOD)
-                        continue
-                    take_all(self._demand_sub, self._demand_sub.callback)
-                    taken = take_latest(self._clock_sub)
-                    if taken is not None:
-                        self._on_clock(taken[0])
-                    self._flush()
-                    now = time.monotonic()
-                    if now >= next_spin:
-                        executor.spin_once(timeout_sec=0.0)
-                        next_spin = time.monotonic() + _SERVICE_PERIOD
-                    if self._instant is not None:  # /clock is there, the sample is not complete yet
-                        if not self._take_instant():
-                            sensor_waiter.wait(_FLUSH_PERIOD)
+                with clock_waiter.holding(), sensor_waiter.holding(), demand_waiter.holding():
+                    while not stop.is_set() and self.context.ok():
+                        if self._stopped:  # after an error: only the services
+                            executor.spin_once(timeout_sec=0.0)
+                            stop.wait(_SERVICE_PERIOD)
                             continue
-                        if last is not None and self._instant_done > last[1]:
-                            paces = [*paces[-1:], (now - last[0]) / ((self._instant_done - last[1]) / loop.pub_ns)]
-                        last = (now, self._instant_done)
-                    if loop.waiting or loop.start_pending:  # an instant, or the start, waits for its demand
-                        demand_waiter.wait(_FLUSH_PERIOD)
-                        continue
-                    upcoming = loop.next_instant_ns
-                    if paces and slept_for != upcoming and last is not None:
-                        slept_for = upcoming
-                        ahead = (upcoming - last[1]) // loop.pub_ns - 2  # periods to sleep through
-                        nap = min(_LONGEST_SLEEP, min(paces) * ahead - (now - last[0]))
-                        if ahead > 0 and nap > 0.0 and stop.wait(nap):
-                            break
-                        continue
-                    clock_waiter.wait(_FLUSH_PERIOD)
+                        take_all(self._demand_sub, self._demand_sub.callback)
+                        taken = take_latest(self._clock_sub)
+                        if taken is not None:
+                            self._on_clock(taken[0])
+                        self._flush()
+                        now = time.monotonic()
+                        if now >= next_spin:
+                            executor.spin_once(timeout_sec=0.0)
+                            next_spin = time.monotonic() + _SERVICE_PERIOD
+                        if self._instant is not None:  # /clock is there, the sample is not complete yet
+                            if not self._take_instant():
+                                sensor_waiter.wait(_FLUSH_PERIOD)
+                                continue
+                            if last is not None and self._instant_done > last[1]:
+                                paces = [*paces[-1:], (now - last[0]) / ((self._instant_done - last[1]) / loop.pub_ns)]
+                            last = (now, self._instant_done)
+                        if loop.waiting or loop.start_pending:  # an instant, or the start, waits for its demand
+                            demand_waiter.wait(_FLUSH_PERIOD)
+                            continue
+                        upcoming = loop.next_instant_ns
+                        if paces and slept_for != upcoming and last is not None:
+                            slept_for = upcoming
+                            ahead = (upcoming - last[1]) // loop.pub_ns - 2  # periods to sleep through
+                            nap = min(_LONGEST_SLEEP, min(paces) * ahead - (now - last[0]))
+                            if ahead > 0 and nap > 0.0 and stop.wait(nap):
+                                break
+                            continue
+                        clock_waiter.wait(_FLUSH_PERIOD)
             finally:
                 for waiter in (clock_waiter, sensor_waiter, demand_waiter):
                     waiter.destroy()

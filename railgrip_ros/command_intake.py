@@ -54,19 +54,25 @@ class CommandIntake(CallbackGroup):
 
 class TakeWaiter:
     """Waits, off the executor, until one of `subscriptions` holds a message or `wake` is called (the GIL is
-    released while it waits); the caller then takes the messages itself (rcl take)."""
+    released while it waits); the caller then takes the messages itself (rcl take).
 
-    def __init__(self, subscriptions, context):
+    The wait set is made once; rcl_wait leaves only the ready entities in it, so each wait clears it and adds
+    the subscriptions (and the guard condition) again.  `wakeable` False: no guard condition (a node's own loop
+    that a stop ends within its wait's timeout; `wake` then does nothing)."""
+
+    def __init__(self, subscriptions, context, *, wakeable: bool = True):
         self._subs = list(subscriptions)
         self._context = context
-        self._guard = GuardCondition(None, None, context)  # not a node's: no executor waits on it
-        self._wait_set = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, context.handle)
+        # not a node's: no executor waits on it
+        self._guard = GuardCondition(None, None, context) if wakeable else None
+        self._wait_set = _rclpy.WaitSet(len(self._subs), int(wakeable), 0, 0, 0, 0, context.handle)
         self._handles = [sub.handle for sub in self._subs]
         self._held = False  # inside `holding`
 
     def wake(self) -> None:
         """End a wait now (a pause, a resume or a stop)."""
-        self._guard.trigger()
+        if self._guard is not None:
+            self._guard.trigger()
 
     @contextmanager
     def holding(self):
@@ -83,7 +89,8 @@ class TakeWaiter:
     def _enter(self, held: ExitStack) -> None:
         for sub in self._subs:
             held.enter_context(sub.handle)
-        held.enter_context(self._guard.handle)
+        if self._guard is not None:
+            held.enter_context(self._guard.handle)
         held.enter_context(self._context.handle)
 
     def wait(self, timeout_s: float) -> bool:
@@ -99,12 +106,14 @@ class TakeWaiter:
         ws.clear_entities()
         for handle in self._handles:
             ws.add_subscription(handle)
-        ws.add_guard_condition(self._guard.handle)
+        if self._guard is not None:
+            ws.add_guard_condition(self._guard.handle)
         ws.wait(int(timeout_s * 1e9))
         return bool(ws.get_ready_entities("subscription"))
 
     def destroy(self) -> None:
-        self._guard.destroy()
+        if self._guard is not None:
+            self._guard.destroy()
 
 
 def taken_by_caller() -> CommandIntake:
@@ -126,31 +135,6 @@ def take_all(sub, handle, limit: int = 10000) -> int:
         handle(taken[0])
         n += 1
     return n
-
-
-class RunWaiter:
-    """A TakeWaiter for the length of a run, for a node's own loop: the handles are held from here to
-    `destroy` (no context managers entered per wait) and the wait set is made once; rcl_wait leaves only the
-    ready entities in it, so each wait clears it and adds the subscriptions again (two rcl calls each)."""
-
-    def __init__(self, subscriptions, context):
-        self._subs = [sub.handle for sub in subscriptions]
-        self._held = ExitStack()
-        for handle in (*self._subs, context.handle):
-            self._held.enter_context(handle)  # the handles must outlive every wait (as in rclpy's executor)
-        self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, context.handle)
-
-    def wait(self, timeout_s: float) -> bool:
-        """Block up to `timeout_s` [s] (the GIL is released); True if a subscription has a message to take."""
-        ws = self._wait_set
-        ws.clear_entities()
-        for handle in self._subs:
-            ws.add_subscription(handle)
-        ws.wait(int(timeout_s * 1e9))
-        return bool(ws.get_ready_entities("subscription"))
-
-    def destroy(self) -> None:
-        self._held.close()
 
 
 def latest_qos():

@@ -123,26 +123,28 @@ def drive_on_clock(node, executor, stop, lookahead: int) -> None:
     node) is waited for on /clock.  The commands are those of the periods, whatever the timing."""
     import rclpy
 
-    from .command_intake import RunWaiter, take_latest
+    from .command_intake import TakeWaiter, take_latest
 
-    waiter = RunWaiter([node.clock_sub], node.context)
+    waiter = TakeWaiter([node.clock_sub], node.context, wakeable=False)
     next_spin = 0.0
     seen = None  # (wall [s], period) of the last /clock that moved
     try:
-        while not stop.is_set() and not node.done and rclpy.ok():
-            taken = take_latest(node.clock_sub)
-            moved = taken is not None and node.on_clock(taken[0])
-            now = time.monotonic()
-            if now >= next_spin:
-                executor.spin_once(timeout_sec=0.0)
-                next_spin = time.monotonic() + _SERVICE_PERIOD
-            if moved and (seen is None or node.at > seen[1]):
-                pace = (now - seen[0]) / (node.at - seen[1]) if seen is not None else 0.0  # [s] wall per period
-                seen = (now, node.at)
-                if lookahead >= 2 and pace > 0.0:
-                    if not stop.wait(min(_LONGEST_SLEEP, pace * lookahead / 2)):
-                        continue
-            waiter.wait(0.05)
+        with waiter.holding():
+            while not stop.is_set() and not node.done and rclpy.ok():
+                taken = take_latest(node.clock_sub)
+                moved = taken is not None and node.on_clock(taken[0])
+                now = time.monotonic()
+                if now >= next_spin:
+                    executor.spin_once(timeout_sec=0.0)
+                    next_spin = time.monotonic() + _SERVICE_PERIOD
+                if moved and (seen is None or node.at > seen[1]):
+                    pace = (now - seen[0]) / (node.at - seen[1]) if seen is not None else 0.0  # [s] wall per period
+                    seen = (now, node.at)
+                    if lookahead >= 2 and pace > 0.0:
+                        if not stop.wait(min(_LONGEST_SLEEP, pace * lookahead / 2)):
+                            continue
+                if not waiter.wait(_LONGEST_SLEEP):
+                    node.recheck_readers()  # no /clock for a while: perhaps a sim that went and comes back
     finally:
         waiter.destroy()
 
@@ -205,7 +207,7 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
             self.done = False
             self._next = 0  # index of the next period to send a command for (sim-time mode)
             self.at = -1  # the period that starts at the newest /clock answered (sim-time mode)
-            self._matched = False  # every publisher has had its reader (from then on it is not asked again)
+            self._matched = False  # every publisher has had its reader (asked again after `recheck_readers`)
             if self.sim_time:  # taken by main's own loop, only the newest /clock (command_intake.py)
                 self.clock_sub = self.create_subscription(Clock, CLOCK_TOPIC, self.on_clock, latest_qos(),
                                                           raw=True, callback_group=taken_by_caller())
@@ -219,6 +221,11 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
             """True once every reader acknowledged every command sent (reliable QoS), within `timeout_s` [s]."""
             from rclpy.duration import Duration
             return all(pub.wait_for_all_acked(Duration(seconds=timeout_s)) for pub in self.pubs)
+
+        def recheck_readers(self) -> None:
+            """Ask the publishers for their readers again before the next answer (a sim that restarted under
+            this driver has new readers, which a command sent before they matched would miss)."""
+            self._matched = False
 
         def command(self, t_ns: int, k: int | None = None) -> None:
             """Each axle's mean demand over [t, t + P] (period k of the run's table if given and in it)."""
