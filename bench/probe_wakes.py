@@ -36,14 +36,21 @@ def publisher(seconds: float) -> None:
     node = _node("probe_wakes_pub")
     pub = node.create_publisher(Float64, "probe_wakes", STATE_QOS)
     data = cdr.encode_float64(1.0)
+    while pub.get_subscription_count() == 0:
+        time.sleep(0.05)
     t = time.monotonic()
-    end = t + seconds
+    end, settled, c0, sent = t + seconds, t + 1.0, None, 0
     while t < end:
         t += 1e-3
         delay = t - time.monotonic()
         if delay > 0:
             time.sleep(delay)
         pub.publish(data)
+        if c0 is None and t >= settled:
+            c0, th0 = sum(os.times()[:2]), time.thread_time()
+        sent += c0 is not None
+    print(f"publisher process {(sum(os.times()[:2]) - c0) / sent * 1e6:6.1f} us, main thread "
+          f"{(time.thread_time() - th0) / sent * 1e6:6.1f} us per message", flush=True)
 
 
 def subscriber(mode: str, seconds: float) -> None:
@@ -105,12 +112,17 @@ def main() -> int:
     env = ros_env()
     print(f"1 kHz Float64 from another process, {seconds:g} s per mode; load {os.getloadavg()[0]:.1f}")
     for mode in modes:
-        pub = subprocess.Popen([sys.executable, __file__, "--publisher", str(seconds + 4)], env=env)
+        pub = subprocess.Popen([sys.executable, __file__, "--publisher", str(seconds + 1)], env=env,
+                               stdout=subprocess.PIPE, text=True)
         sub = subprocess.run([sys.executable, __file__, "--subscriber", mode, str(seconds)], env=env,
                              capture_output=True, text=True)
         print(sub.stdout.strip() or sub.stderr.strip()[-500:], flush=True)
-        pub.kill()
-        pub.wait()
+        try:
+            out, _ = pub.communicate(timeout=seconds + 10)
+            print(f"{'':8} {out.strip()}", flush=True)
+        except subprocess.TimeoutExpired:
+            pub.kill()
+            pub.wait()
     return 0
 
 
