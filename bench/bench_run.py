@@ -20,7 +20,9 @@ The vehicle is that of config/scenarios/emu_full_wet_patch.yaml with N axles (2.
 physics, the scenario's torque profile and wet patch.  --controller puts the `observer` of
 config/scenarios/control/emu_wet_observer.yaml between driver and sim.  CPU: user + system seconds of each
 process from /proc, sampled every 0.1 s while it runs (the last sample before it exits is kept, so up to 0.1 s
-of each process's CPU is not seen); the bag writer is the sim's child.  --burners K: K `while True: pass`
+of each process's CPU is not seen); the bag writer is the sim's child.  --threads also prints each process's
+run-queue wait per period (summed over its threads: the time they were runnable but not running, from /proc
+schedstat), where a busy machine holds up the lock-step chain.  --burners K: K `while True: pass`
 processes beside the run (the issue's "two CPU-bound processes").
 """
 
@@ -112,6 +114,22 @@ def _thread_cpu(pid: int) -> list[tuple[int, str, float]]:
     return out
 
 
+def _run_delays(pid: int) -> list[tuple[int, float]]:
+    """(tid, run-queue wait [s]) of each thread of `pid`: how long it was runnable but not running
+    (/proc/PID/task/TID/schedstat, second field [ns])."""
+    out = []
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for t in tids:
+        try:
+            out.append((int(t), int(Path(f"/proc/{pid}/task/{t}/schedstat").read_text().split()[1]) * 1e-9))
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
+
+
 def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, arrays: bool = False) -> dict:
     """One `railgrip run` of `tree`'s code (`arrays`: with --arrays): CPU [s] per role, wall [s], the printed
     real-time factor."""
@@ -125,6 +143,7 @@ def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, array
     proc = subprocess.Popen(cmd, cwd=tree, env=run_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     seen: dict[int, tuple[str, float]] = {}
     threads: dict[tuple[int, int], tuple[str, float]] = {}  # (pid, tid) -> (role/main or role/dds, CPU [s])
+    waits: dict[tuple[int, int], tuple[str, float]] = {}  # (pid, tid) -> (wait/role, run-queue wait [s])
     while proc.poll() is None:
         for pid in _descendants(proc.pid):
             if pid not in seen or seen[pid][0]:
@@ -139,11 +158,13 @@ def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, array
                     if role in ("drive", "antislip"):
                         for tid, name, tcpu in _thread_cpu(pid):
                             threads[(pid, tid)] = (f"{role}/{'main' if tid == pid else name}", tcpu)
+                    for tid, delay in _run_delays(pid):
+                        waits[(pid, tid)] = (f"wait/{role}", delay)
         time.sleep(0.1)
     wall = time.monotonic() - start
     text = proc.stdout.read()
     cpu = {role: sum(c for r, c in seen.values() if r == role) for role in ROLES}
-    for key, c in threads.values():
+    for key, c in [*threads.values(), *waits.values()]:
         cpu[key] = cpu.get(key, 0.0) + c
     m = re.search(r"real-time factor over the run: ([0-9.]+)", text)
     late = re.search(r"late ticks: (\d+) of (\d+)", text)
@@ -222,6 +243,7 @@ def main() -> int:
                             cpu0 = runs[0]["cpu"] if len(runs) == 2 else {k: 0.0 for k in ROLES}
                             periods = (spans[-1] - (spans[0] if len(runs) == 2 else 0.0)) * rate
                             per = {k: (v - cpu0.get(k, 0.0)) / periods * 1e3 for k, v in r["cpu"].items()}
+                            waits = {k[5:]: per.pop(k) for k in list(per) if k.startswith("wait/")}
                             split = {k: per.pop(k) for k in list(per) if "/" in k}
                             late = f"{r['late'][0] / r['late'][1] * 100:.2f}" if r["late"] else "-"
                             rtf = f"{r['rtf']:.4f}" if r["rtf"] is not None else "-"
@@ -232,6 +254,8 @@ def main() -> int:
                             if args.threads:
                                 print("     by thread [ms per period]: " + "  ".join(
                                     f"{k} {v:.3f}" for k, v in sorted(split.items())), flush=True)
+                                print("     run-queue wait [ms per period]: " + "  ".join(
+                                    f"{k} {waits.get(k, 0.0):.3f}" for k in ROLES), flush=True)
                             if r["exit"] not in (0, 1):
                                 print(r["text"][-2000:])
     finally:
