@@ -96,8 +96,9 @@ def _cpu(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / _TICK
 
 
-def _thread_cpu(pid: int) -> list[tuple[int, str, float]]:
-    """(tid, kind, CPU [s]) of each thread of `pid`: kind `dds` for Fast DDS's threads (named dds.*), else `other`."""
+def thread_stats(pid: int) -> list[tuple[int, str, float, float]]:
+    """(tid, name, CPU [s], run-queue wait [s]) of each thread of `pid`; the wait is how long the thread was
+    runnable but not running (/proc/PID/task/TID/schedstat, second field [ns]; 0 where not readable)."""
     out = []
     try:
         tids = os.listdir(f"/proc/{pid}/task")
@@ -106,27 +107,13 @@ def _thread_cpu(pid: int) -> list[tuple[int, str, float]]:
     for t in tids:
         try:
             stat = Path(f"/proc/{pid}/task/{t}/stat").read_text()
+            sched = Path(f"/proc/{pid}/task/{t}/schedstat").read_text().split()
         except OSError:
             continue
         name = stat[stat.index("(") + 1:stat.rindex(")")]
         fields = stat.rsplit(")", 1)[1].split()
-        out.append((int(t), "dds" if name.startswith("dds.") else "other", (int(fields[11]) + int(fields[12])) / _TICK))
-    return out
-
-
-def _run_delays(pid: int) -> list[tuple[int, float]]:
-    """(tid, run-queue wait [s]) of each thread of `pid`: how long it was runnable but not running
-    (/proc/PID/task/TID/schedstat, second field [ns])."""
-    out = []
-    try:
-        tids = os.listdir(f"/proc/{pid}/task")
-    except OSError:
-        return out
-    for t in tids:
-        try:
-            out.append((int(t), int(Path(f"/proc/{pid}/task/{t}/schedstat").read_text().split()[1]) * 1e-9))
-        except (OSError, IndexError, ValueError):
-            continue
+        wait = int(sched[1]) * 1e-9 if len(sched) > 1 else 0.0
+        out.append((int(t), name, (int(fields[11]) + int(fields[12])) / _TICK, wait))
     return out
 
 
@@ -155,11 +142,11 @@ def run_once(tree: Path, scenario: Path, out: Path, fast: bool, env: dict, array
                 cpu = _cpu(pid)
                 if role and cpu is not None:
                     seen[pid] = (role, cpu)
-                    if role in ("drive", "antislip"):
-                        for tid, name, tcpu in _thread_cpu(pid):
-                            threads[(pid, tid)] = (f"{role}/{'main' if tid == pid else name}", tcpu)
-                    for tid, delay in _run_delays(pid):
+                    for tid, name, tcpu, delay in thread_stats(pid):
                         waits[(pid, tid)] = (f"wait/{role}", delay)
+                        if role in ("drive", "antislip"):  # Fast DDS's threads are named dds.*
+                            kind = "main" if tid == pid else "dds" if name.startswith("dds.") else "other"
+                            threads[(pid, tid)] = (f"{role}/{kind}", tcpu)
         time.sleep(0.1)
     wall = time.monotonic() - start
     text = proc.stdout.read()

@@ -35,16 +35,12 @@ MODES = ("wait", "sleep10", "latest", "idle")
 def _threads() -> dict[str, float]:
     """CPU [s] of this process's threads by kind: `main`, and Fast DDS's by name without its numbers (dds.ev:
     timed events, dds.shm: shared-memory receiving, dds.udp, dds.dsha: data-sharing receiving, ...)."""
+    from bench_run import thread_stats
+
     out: dict[str, float] = {}
-    for t in os.listdir("/proc/self/task"):
-        try:
-            stat = Path(f"/proc/self/task/{t}/stat").read_text()
-        except OSError:
-            continue
-        name = stat[stat.index("(") + 1:stat.rindex(")")]
-        fields = stat.rsplit(")", 1)[1].split()
-        kind = "main" if int(t) == os.getpid() else ".".join(name.split(".")[:2]) if name.startswith("dds.") else "other"
-        out[kind] = out.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    for tid, name, cpu, _ in thread_stats(os.getpid()):
+        kind = "main" if tid == os.getpid() else ".".join(name.split(".")[:2]) if name.startswith("dds.") else "other"
+        out[kind] = out.get(kind, 0.0) + cpu
     return out
 
 
