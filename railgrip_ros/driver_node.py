@@ -178,9 +178,10 @@ def period_mean(profile, t_ns: int, period: float) -> float:
 
 
 def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, topics: list[str] | None = None, *,
-               arrays: bool = False):
+               arrays: bool = False, **node_kwargs):
     """The driver node (built lazily so this module imports without rclpy).  `arrays`: one Float64MultiArray of
-    every axle's demand per period on `commands` instead of one Float64 per axle."""
+    every axle's demand per period on `commands` instead of one Float64 per axle; node_kwargs go to rclpy's Node
+    (e.g. context=)."""
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, Float64MultiArray
@@ -190,7 +191,7 @@ def DriverNode(scenario, rate: float, use_sim_time: bool, lookahead: int = 0, to
 
     class _Driver(Node):
         def __init__(self):
-            super().__init__("railgrip_drive")
+            super().__init__("railgrip_drive", **node_kwargs)
             # The flag does not turn on rclpy's own /clock subscription: the raw one below is all that is needed.
             self.sim_time = use_sim_time or bool(self.get_parameter("use_sim_time").value)
             self.profiles = axle_profiles(scenario)[:len(topics or demand_topics(scenario, []))]
