@@ -130,10 +130,13 @@ def sim(graph, start_railgrip, tmp_path):
         graph.proc = proc
         wait_for(lambda: "real_time_factor" in output(proc), "the sim to start", proc=proc)
         graph.clear()
-        wait_for(lambda: graph.count("wheel_speed") > 5 and graph.cmd.get_subscription_count() > 0,
-                 "the sim's outputs and its torque_cmd subscription", proc=proc,
-                 state=lambda: f"{graph.count('wheel_speed')} wheel_speed received, "
-                               f"{graph.cmd.get_subscription_count()} torque_cmd subscribers")
+        # Every collected topic, not one: DDS matches each reader on its own, and a reader matched later than a
+        # short-lived value (the 0.2 s plateau before a timeout ramp) never receives it (the sim's outputs are
+        # volatile; it also publishes a topic only from its next look for readers on, _POLL_REFRESH).
+        wait_for(lambda: all(graph.count(t) > 5 for t in graph.topics) and graph.cmd.get_subscription_count() > 0,
+                 "the sim's outputs on every collected topic and its torque_cmd subscription", proc=proc,
+                 state=lambda: ", ".join(f"{graph.count(t)} {t}" for t in graph.topics)
+                               + f" received, {graph.cmd.get_subscription_count()} torque_cmd subscribers")
         proc.bag = bag
         return proc
     return start
