@@ -184,3 +184,13 @@ def test_the_nodes_one_period_call_is_the_simulator_bit_for_bit(path):
     if Path(path).stem == "paper_emu":
         assert plant.onsets[0] > 0  # the run slips: the loop's slipping steps are in it
     assert plant.state.wheel_speed[0] == sim.state.wheel_speed
+
+
+def test_a_mass_change_mid_run_is_the_vehicles_as_in_simulator(monkeypatch):
+    """In the single-axle layout `mass` is the vehicle's (the one axle carries it all): a run-time change of it
+    (the node's `-p mass:=...`, a recorded set_parameters) moves the body's mass, as `Simulator.set_params` does."""
+    p = _paper()
+    v = 10.0
+    demands = _ramp([(0.0, 0.0), (0.1, 25000.0), (1.0, 25000.0)], 0.6)
+    blocks = [(demands[:2000], {"mass": 0.5 * p.mass}), (demands[2000:], None)]
+    _check(p, 10000.0, (v, v / p.wheel_radius, 0.0), blocks, 10, monkeypatch)

@@ -154,10 +154,17 @@ class Plant:
         """A run-time change of model parameters (a grip change: adhesion_force, sliding_force, ...) on every
         axle's own values, from the next step on; the track's segments scale or replace them as before.  An
         axle whose |T_i| is above its new T0_i is set to the limit, as `solver.Simulator.set_params` does for
-        the single axle.  The values are checked by ModelParams (ParameterError naming the field)."""
+        the single axle.  The values are checked by ModelParams (ParameterError naming the field).  `mass` is
+        an axle's own, but that of a plant whose one axle carries the whole body (the single-axle layout) is the
+        body's too."""
         from dataclasses import replace
         axles = tuple(replace(a, params=a.params.replace(**changes)) for a in self.vehicle.axles)
-        self.vehicle = Vehicle(self.vehicle.body_mass, axles)
+        body = self.vehicle.body_mass
+        if "mass" in changes and self.n_axles == 1 and self.vehicle.axles[0].params.mass == body:
+            # one axle carrying the whole body (the single-axle layout, compose.single_axle_spec): its `mass` is
+            # the vehicle's, so a change of it moves the body, as solver.Simulator.set_params does
+            body = axles[0].params.mass
+        self.vehicle = Vehicle(body, axles)
         self._set_axle_constants()
         if self.track is not None:
             for i in range(self.n_axles):
